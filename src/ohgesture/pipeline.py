@@ -256,6 +256,8 @@ class GesturePipeline:
         starts = clip_starts(frames, self.clip_frames, self.overlap)
         previous = previous_features = None
         previous_start = emitted = 0
+        if progress is not None:
+            progress(0, len(starts))
         for index, start in enumerate(starts):
             stop = min(start + self.clip_frames, frames)
             features = self._sample(index, start, stop, audio, text, request, previous_features)

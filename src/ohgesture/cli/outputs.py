@@ -23,11 +23,20 @@ def refuse_existing(path: Path, force: bool) -> None:
 
 @contextlib.contextmanager
 def progress_bar(description: str, unit: str) -> Iterator[Callable[[int, int], None]]:
-    """A tqdm bar, handed out as the ``progress(done, total)`` callback the library functions take."""
-    with tqdm(desc=description, unit=unit) as bar:
+    """A tqdm bar, handed out as the ``progress(done, total)`` callback the library functions take.
 
-        def progress(done: int, total: int) -> None:
-            bar.total = total
-            bar.update(done - bar.n)
+    The bar appears at the first report, so an input error found before any work is the only line.
+    """
+    bars: list[tqdm] = []
 
+    def progress(done: int, total: int) -> None:
+        if not bars:
+            bars.append(tqdm(desc=description, unit=unit, total=total))
+        bars[0].total = total
+        bars[0].update(done - bars[0].n)
+
+    try:
         yield progress
+    finally:
+        for bar in bars:
+            bar.close()

@@ -5,7 +5,8 @@ model:
     clip_frames: 34
     joint_dim: 32
     joint_layers: 1
-    temporal_dim: 64
+    temporal_dim: 320    # >= joints x channels: eps of every channel leaves through this width
+                         # (312 for the synthetic 52 x 6, 282 for BEAT; ZEGGS' 75 x 6 needs 456)
     temporal_layers: 1
     layers: 2
     heads: 4
@@ -23,7 +24,7 @@ diffusion:
   steps: 1000
 train:
   steps: 600
-  batch_size: 32
+  batch_size: 16
   lr: 1.0e-3
   warmup_steps: 50
   ema_decay: 0.99

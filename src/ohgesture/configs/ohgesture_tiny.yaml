@@ -2,13 +2,13 @@
 model:
   name: ohgesture
   ohgesture:
-    latent: 64
+    latent: 128          # at 64 the timing of the strokes is still not learnt after 2000 steps
     layers: 2
     heads: 4
-    ff: 128
+    ff: 256
     dropout: 0.0
-    emotion_dim: 16
-    seed_dim: 48
+    emotion_dim: 32
+    seed_dim: 96
     audio_dim: 32
     text_dim: 32
 data:
@@ -20,7 +20,7 @@ diffusion:
   schedule: cosine
   steps: 1000
 train:
-  steps: 600
+  steps: 1000           # beats land on the stressed onsets of unseen speech from about here
   batch_size: 32
   lr: 1.0e-3
   warmup_steps: 50

@@ -1,0 +1,226 @@
+"""Proof that the models learn: the tiny configs trained by the real Trainer on data with known structure.
+
+The synthetic corpus (``ohgesture.data.synthetic``) makes every stressed syllable a stroke, whose onset
+is a minimum of joint speed, and orders motion energy by emotion (anger > happiness > neutral > sadness).
+Its 20 takes split into 12 for training (speakers ava, ben, cleo), and 8 unseen takes of speech held out
+(val: the unseen speaker dev; test: new takes of ava). Generated motion is denormalised with the cache
+statistics, decoded on the cache's skeleton and measured in joint positions.
+
+Beats are scored by BeatAlign against the stressed-syllable onsets the corpus was built from, with a
+Gaussian of 0.1 s: the synthetic voice has a syllable every 0.22-0.5 s, so librosa's onsets (about two
+per syllable) and BEAT's 0.3 s leave any motion that stops every third of a second near a perfect score
+(the ground truth scores 0.91 against its own speech and 0.70 against other speech there).
+
+EMoG, an eps model, does not get the beat test: after the minutes of training a CPU test allows, its
+denoiser cannot yet remove the last noise levels (eps error ~0.85 of the noise at t = 10), so its
+samples carry frame-to-frame noise whose speed minima bury the strokes (BeatAlign 0.55 against its own
+speech and 0.55 against other speech after 1200 steps). It is sampled with DDPM: DDIM's deterministic
+steps amplify the same errors into diverging clips.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from scipy.stats import spearmanr
+from torch import Tensor, nn
+
+from ohgesture.conditioning import Conditioning
+from ohgesture.config import load_config
+from ohgesture.data.preprocess import PreprocessSettings, preprocess
+from ohgesture.data.synthetic import EMOTION_STYLES, synthesize_take, write_corpus
+from ohgesture.data.windows import Cache, WindowDataset, WindowSettings
+from ohgesture.diffusion import Schedule
+from ohgesture.metrics import beat_align, mean_speed, motion_beats
+from ohgesture.models.registry import build_model
+from ohgesture.motion import Representation, decode, read_bvh
+from ohgesture.sampling import sample_clip
+from ohgesture.train import Trainer
+from ohgesture.training_config import TrainConfig
+
+pytestmark = pytest.mark.slow
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+TAKES, SECONDS, CORPUS_SEED = 20, 20.0, 0
+ACOUSTIC_ONLY = PreprocessSettings(fps=15.0, speech_encoder=None, text=False)
+EMOTIONS = ("neutral", "happiness", "anger", "sadness")
+SAMPLERS = {"ohgesture": "ddim", "emog": "ddpm"}
+SIGMA = 0.1
+
+
+@pytest.fixture(autouse=True, scope="module")
+def two_threads() -> Iterator[None]:
+    threads = torch.get_num_threads()
+    torch.set_num_threads(2)
+    yield
+    torch.set_num_threads(threads)
+
+
+@pytest.fixture(scope="module")
+def corpus(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("corpus")
+    write_corpus(root, takes=TAKES, seconds=SECONDS, seed=CORPUS_SEED)
+    return root
+
+
+@pytest.fixture(scope="module")
+def cache(corpus, tmp_path_factory) -> Cache:
+    out = tmp_path_factory.mktemp("cache")
+    preprocess("folder", corpus, out, ACOUSTIC_ONLY)
+    return Cache(out)
+
+
+@dataclass
+class Trained:
+    """A tiny model after training, with its EMA weights (what a checkpoint samples with)."""
+
+    config: TrainConfig
+    model: nn.Module
+    schedule: Schedule
+    history: list[float]
+
+
+def train(name: str, data: str | Path, out: Path, *overrides: str) -> Trained:
+    config = load_config(TrainConfig, CONFIGS / f"{name}_tiny.yaml", list(overrides))
+    trainer = Trainer(config, data, out)
+    history = trainer.fit()
+    model = build_model(config.model.name, config.model.family, **trainer.record["dims"])
+    model.load_state_dict(trainer.ema)
+    return Trained(config, model.eval(), trainer.schedule, history)
+
+
+@pytest.fixture(scope="module")
+def ohgesture(cache, tmp_path_factory) -> Trained:
+    return train("ohgesture", cache.folder, tmp_path_factory.mktemp("ohgesture"))
+
+
+@pytest.fixture(scope="module")
+def emog(cache, tmp_path_factory) -> Trained:
+    return train("emog", cache.folder, tmp_path_factory.mktemp("emog"))
+
+
+@pytest.fixture(params=["ohgesture", "emog"])
+def trained(request) -> Trained:
+    return request.getfixturevalue(request.param)
+
+
+@dataclass
+class HeldOut:
+    """Consecutive clips of the unseen takes: a collated batch, and where each clip comes from."""
+
+    batch: dict[str, Tensor]
+    take: np.ndarray  # (W,) position of the clip's take in ``names``
+    start: np.ndarray  # (W,) first frame of the clip
+    names: list[str]
+
+
+def held_out(cache: Cache, config: TrainConfig) -> HeldOut:
+    frames = config.data.clip_frames
+    settings = WindowSettings(clip_frames=frames, stride=frames, seed_frames=config.seed_frames,
+                              audio_features=config.data.audio_features)
+    parts = [WindowDataset(cache, split, settings) for split in ("val", "test")]
+    items = [part[i] for part in parts for i in range(len(part))]
+    batch = {key: torch.stack([item[key] for item in items]) for key in items[0]}
+    offsets = np.cumsum([0] + [len(part.takes) for part in parts])[:-1]
+    take = np.concatenate([part.windows[:, 0] + offset for part, offset in zip(parts, offsets, strict=True)])
+    start = np.concatenate([part.windows[:, 1] for part in parts])
+    return HeldOut(batch, take, start, [t["name"] for part in parts for t in part.takes])
+
+
+def generate(trained: Trained, held: HeldOut, *, emotion: int | None = None, seeded: bool = True,
+             guidance: float = 1.0, seed: int = 0) -> Tensor:
+    """Normalised clips for the held-out speech, (W, N, J, C): with each clip's own emotion or
+    ``emotion``; with the frames before the clip as OHGesture's seed gesture, or the null seed."""
+    batch = held.batch
+    emotions = batch["emotion"] if emotion is None else torch.full_like(batch["emotion"], emotion)
+    has_seed = batch["has_seed"] if seeded else torch.zeros_like(batch["has_seed"])
+    seed_frames = trained.config.seed_frames > 0
+    cond = Conditioning(
+        audio=batch["audio"], emotion=emotions, speaker=torch.zeros_like(batch["speaker"]),
+        seed=batch["seed"] if seed_frames else None, seed_mask=has_seed if seed_frames else None,
+    )
+    name = trained.config.model.name
+    steps = 50 if SAMPLERS[name] == "ddpm" else 25
+    return sample_clip(trained.model, cond, trained.config.data.clip_frames, trained.schedule,
+                       sampler=SAMPLERS[name], steps=steps, guidance=guidance,
+                       generator=torch.Generator().manual_seed(seed))
+
+
+def joint_positions(features: Tensor, cache: Cache) -> list[np.ndarray]:
+    """Global joint positions (T, J, 3) of each normalised clip, in the corpus's centimetres."""
+    statistics = cache.statistics
+    skeleton = read_bvh(cache.folder / "skeleton.bvh").skeleton
+    representation = Representation.from_dict(cache.index["representation"])
+    raw = features.numpy() * statistics["motion_std"] + statistics["motion_mean"]  # (W, N, J, C)
+    return [decode(clip, skeleton, cache.fps, representation).global_positions() for clip in raw]
+
+
+def stroke_onsets(names: list[str], corpus_takes: list[str]) -> list[np.ndarray]:
+    """The stressed-syllable onsets (seconds) each named take was built with."""
+    return [synthesize_take(corpus_takes.index(name), seconds=SECONDS, seed=CORPUS_SEED).stroke_onsets
+            for name in names]
+
+
+def beat_scores(features: Tensor, held: HeldOut, onsets: list[np.ndarray],
+                cache: Cache) -> tuple[float, float]:
+    """Mean BeatAlign of each take's clips against its own onsets, and against every other take's."""
+    beats = [[] for _ in held.names]
+    for clip, take, start in zip(joint_positions(features, cache), held.take, held.start, strict=True):
+        beats[take].extend(motion_beats(clip, cache.fps) + start / cache.fps)  # clip by clip: no seams
+    pairs = [(own, other) for own in range(len(beats)) for other in range(len(beats))]
+    scores = {pair: beat_align(onsets[pair[1]], np.array(beats[pair[0]]), SIGMA) for pair in pairs}
+    own = np.mean([score for (a, b), score in scores.items() if a == b])
+    other = np.mean([score for (a, b), score in scores.items() if a != b])
+    return float(own), float(other)
+
+
+def mean_joint_speed(features: Tensor, cache: Cache) -> float:
+    """Mean joint speed (cm/s) over the clips' joints and frames: the motion's energy."""
+    return float(np.mean([mean_speed(clip, cache.fps).mean() for clip in joint_positions(features, cache)]))
+
+
+def test_the_loss_falls_by_a_clear_factor(trained):
+    first, last = np.mean(trained.history[:20]), np.mean(trained.history[-20:])
+    assert np.isfinite(trained.history).all()
+    assert last < first / 5, f"loss {first:.4f} -> {last:.4f}"
+
+
+def test_generated_beats_fall_on_the_onsets_of_unseen_speech(ohgesture, cache, corpus):
+    held = held_out(cache, ohgesture.config)
+    corpus_takes = [path.stem for path in sorted(corpus.glob("*.bvh"))]
+    onsets = stroke_onsets(held.names, corpus_takes)
+    truth_own, truth_other = beat_scores(held.batch["motion"], held, onsets, cache)
+    assert truth_own > truth_other + 0.3  # the score separates the corpus's own structure
+    scores = [beat_scores(generate(ohgesture, held, seed=seed), held, onsets, cache) for seed in range(4)]
+    own, other = np.mean(scores, axis=0)
+    assert own > other + 0.04, f"BeatAlign {own:.3f} on its own speech, {other:.3f} on other speech"
+
+
+def test_motion_energy_follows_the_emotion(trained, cache):
+    held = held_out(cache, trained.config)
+    labels = cache.label_names()
+    speeds = {emotion: mean_joint_speed(generate(trained, held, emotion=labels.index(emotion), seeded=False,
+                                                 guidance=2.0), cache)
+              for emotion in EMOTIONS}
+    assert speeds["anger"] > speeds["sadness"], speeds
+    rho = spearmanr([EMOTION_STYLES[e].energy for e in EMOTIONS], [speeds[e] for e in EMOTIONS])[0]
+    assert rho > 0, speeds
+
+
+def test_fits_the_real_zeggs_pair(data_dir, tmp_path):
+    root = tmp_path / "zeggs"
+    root.mkdir()
+    take = data_dir / "zeggs" / "067_Speech_2_x_1_0"
+    os.symlink(f"{take}_30fps.bvh", root / "067_Speech_2.bvh")
+    os.symlink(f"{take}.wav", root / "067_Speech_2.wav")
+    preprocess("folder", root, tmp_path / "cache", ACOUSTIC_ONLY)
+    # 25 windows of 40 frames (69 s at 15 fps, stride 40): few enough to be learnt in 400 steps
+    fitted = train("ohgesture", tmp_path / "cache", tmp_path / "run", "train.steps=400", "data.stride=40")
+    first, last = np.mean(fitted.history[:20]), np.mean(fitted.history[-20:])
+    assert last < first / 5, f"loss {first:.4f} -> {last:.4f}"
