@@ -140,6 +140,20 @@ def test_the_null_condition_is_dropping_the_emotion(model: EMoG):
 
 
 @torch.no_grad()
+def test_the_speech_is_heard_at_its_own_time(model: EMoG):
+    """Swapping the audio of two frames changes the output: the cross-attention keys carry the time, so
+    the model can place a gesture on the syllable that falls on its frame (without positions the keys
+    are a set, and any reordering of the speech within the clip would give the same output)."""
+    x, cond = batch()
+    order = torch.arange(x.shape[1])
+    order[[2, 9]] = order[[9, 2]]
+    swapped = replace(cond, audio=cond.audio[:, order])
+    with torch.no_grad():
+        assert not torch.allclose(model(x, steps(4), cond), model(x, steps(4), swapped), atol=1e-5)
+        heard, heard_swapped = model.predict_emotion(cond.audio), model.predict_emotion(swapped.audio)
+    assert torch.allclose(heard, heard_swapped, atol=1e-5)  # the classifier pools: order does not matter
+
+
 def test_an_unknown_emotion_is_read_from_the_audio(model: EMoG):
     x, cond = batch(4)
     t = steps(4)

@@ -195,9 +195,16 @@ class EMoG(nn.Module):
         if self.config.emotion_integration == "adaln":
             context = context + emotion
         h = self.frames(x, padding) + self.correlation(self.joints(x))[:, None]  # (B, N', W)
-        h = self.fused(h, context, emotion, speech, padding)
+        h = self.fused(h, context, emotion, self.timed(speech), padding)
         eps = self.decode(self.final_norm(h, context))  # (B, N', J*C)
         return eps.reshape(*x.shape)[:, :frames]
+
+    @staticmethod
+    def timed(speech: Tensor) -> Tensor:
+        """The audio (B, N, Da') with sinusoidal frame positions: without them the cross-attention keys
+        say what is heard but not when, and a frame could not find the speech at its own time."""
+        positions = torch.arange(speech.shape[1], device=speech.device)
+        return speech + sinusoidal(positions, speech.shape[-1]).to(speech.dtype)
 
     def fused(self, h: Tensor, context: Tensor, emotion: Tensor, speech: Tensor, padding: Tensor) -> Tensor:
         """The L fusion layers over the frames h (B, N', W), each reading the audio by cross-attention.
