@@ -98,7 +98,7 @@ def main() -> None:
         for config, cache, steps in RUNS:
             command = [sys.executable, __file__, "--run", config, str(caches[cache]), str(steps),
                        str(folder / f"run_{config}")]
-            result = subprocess.run(command, check=True, capture_output=True, text=True)
+            result = subprocess.run(command, check=True, stdout=subprocess.PIPE, text=True)
             rows.append(json.loads(result.stdout.strip().splitlines()[-1]))
     print("| config | parameters | clip (N x J x C) | audio | batch | s / step | CPU s / step | steps / s "
           "| peak memory | on a GPU (the config's settings) |")

@@ -25,17 +25,26 @@ SECONDS = 8.0
 
 
 @pytest.fixture(scope="module")
-def pipe(tmp_path_factory) -> GesturePipeline:
-    """Tiny OHGesture trained briefly on synthetic takes with their JSON transcripts as MiniLM vectors."""
+def cache(tmp_path_factory) -> Path:
+    """Synthetic takes with their JSON transcripts, as MiniLM vectors per frame beside the acoustics."""
     corpus = tmp_path_factory.mktemp("corpus")
     write_corpus(corpus, takes=6, seconds=6, seed=5)
     cache = tmp_path_factory.mktemp("cache")
     preprocess("folder", corpus, cache, PreprocessSettings(fps=15.0, speech_encoder=None, text=True))
-    overrides = ["data.text=true", "train.steps=20", "train.batch_size=8"]
-    config = load_config(TrainConfig, CONFIGS / "ohgesture_tiny.yaml", overrides)
-    run = tmp_path_factory.mktemp("run")
-    Trainer(config, cache, run).fit()
-    return GesturePipeline.from_pretrained(run / "checkpoint")
+    return cache
+
+
+def trained(cache: Path, out: Path, *overrides: str) -> GesturePipeline:
+    config = load_config(TrainConfig, CONFIGS / "ohgesture_tiny.yaml",
+                         ["train.steps=20", "train.batch_size=8", *overrides])
+    Trainer(config, cache, out).fit()
+    return GesturePipeline.from_pretrained(out / "checkpoint")
+
+
+@pytest.fixture(scope="module")
+def pipe(cache, tmp_path_factory) -> GesturePipeline:
+    """Tiny OHGesture trained briefly with the transcript."""
+    return trained(cache, tmp_path_factory.mktemp("run"), "data.text=true")
 
 
 @pytest.fixture(scope="module")
@@ -47,6 +56,12 @@ def speech(data_dir) -> np.ndarray:
 @pytest.fixture(scope="module")
 def words(speech):
     return transcribe(speech)
+
+
+def test_a_config_without_text_ignores_the_caches_transcripts(cache, speech, tmp_path):
+    plain = trained(cache, tmp_path / "run", "train.steps=2")
+    assert not plain.record["text"] and plain.record["dims"]["text_dim"] == 0 and plain.model.text is None
+    assert plain(speech, steps=2).num_frames == round(SECONDS * plain.fps)
 
 
 def test_the_transcript_conditions_the_motion(pipe, speech, words, tmp_path):

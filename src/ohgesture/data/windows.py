@@ -40,6 +40,7 @@ class WindowSettings:
     variable_length: bool = False
     min_fraction: float = 0.3
     audio_features: tuple[str, ...] = ("acoustic", "speech")
+    text: bool = True  # the transcript features, when the cache has them
     normalize: bool = True
 
 
@@ -87,7 +88,8 @@ class WindowDataset(Dataset):
 
     Each item: ``motion`` (N, J, C), ``seed`` (S, J, C) (zeros with ``has_seed`` False at a take's
     start), ``audio`` (N, Da) (the chosen audio features side by side), ``text`` (N, Dt) when the cache
-    has text, ``semantic`` (N,), ``mask`` (N,) bool, ``emotion`` and ``speaker`` ids (-1: unknown).
+    has text and ``settings.text`` asks for it, ``semantic`` (N,), ``mask`` (N,) bool, ``emotion`` and
+    ``speaker`` ids (-1: unknown).
     """
 
     def __init__(self, cache: Cache | str | Path, split: str = "train",
@@ -137,7 +139,7 @@ class WindowDataset(Dataset):
         audio = [self._normal(self.cache.read(take, name, start, stop), name) for name in self.audio_features]
         if audio:
             item["audio"] = np.concatenate(audio, axis=-1)
-        if "text" in self.cache.index["features"]:
+        if self.settings.text and "text" in self.cache.index["features"]:
             item["text"] = self.cache.read(take, "text", start, stop)
         item["semantic"] = self.cache.read(take, "semantic", start, stop)
         item["mask"] = self._mask(index, epoch)
