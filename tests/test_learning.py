@@ -11,11 +11,13 @@ Gaussian of 0.1 s: the synthetic voice has a syllable every 0.22-0.5 s, so libro
 per syllable) and BEAT's 0.3 s leave any motion that stops every third of a second near a perfect score
 (the ground truth scores 0.91 against its own speech and 0.70 against other speech there).
 
-EMoG, an eps model, does not get the beat test: after the minutes of training a CPU test allows, its
-denoiser cannot yet remove the last noise levels (eps error ~0.85 of the noise at t = 10), so its
-samples carry frame-to-frame noise whose speed minima bury the strokes (BeatAlign 0.55 against its own
-speech and 0.55 against other speech after 1200 steps). It is sampled with DDPM: DDIM's deterministic
-steps amplify the same errors into diverging clips.
+EMoG, an eps model, does not get the beat test: in the minutes of training a CPU test allows, its
+denoiser does not learn to remove the last noise levels (eps error 0.5 of the noise at t = 5 and 0.8 at
+t = 1), and even one denoising step of the ground truth from t = 5 leaves frame-to-frame jitter (joint
+speed 44 cm/s against the data's 25), in which the strokes' speed minima drown. Measured on this corpus:
+BeatAlign 0.57 against its own speech and 0.56 against other speech after 600 steps, and 0.57 / 0.56
+after 1800 steps at batch 32 (ten minutes). It is sampled with DDPM: DDIM's deterministic steps amplify
+the same errors into diverging clips.
 """
 
 from __future__ import annotations
