@@ -15,9 +15,8 @@ EMoG, an eps model, does not get the beat test: in the minutes of training a CPU
 denoiser does not learn to remove the last noise levels (eps error 0.5 of the noise at t = 5 and 0.8 at
 t = 1), and even one denoising step of the ground truth from t = 5 leaves frame-to-frame jitter (joint
 speed 44 cm/s against the data's 25), in which the strokes' speed minima drown. Measured on this corpus:
-BeatAlign 0.57 against its own speech and 0.56 against other speech after 600 steps, and 0.57 / 0.56
-after 1800 steps at batch 32 (ten minutes). It is sampled with DDPM: DDIM's deterministic steps amplify
-the same errors into diverging clips.
+BeatAlign 0.54 against its own speech and 0.53 against other speech after the config's 600 steps. It
+is sampled with DDPM: DDIM's deterministic steps amplify the same errors into diverging clips.
 """
 
 from __future__ import annotations
@@ -212,7 +211,7 @@ def test_motion_energy_follows_the_emotion(trained, cache):
               for emotion in EMOTIONS}
     assert speeds["anger"] > speeds["sadness"], speeds
     rho = spearmanr([EMOTION_STYLES[e].energy for e in EMOTIONS], [speeds[e] for e in EMOTIONS])[0]
-    assert rho > 0, speeds
+    assert rho >= 0.8, speeds  # the corpus's order, or one neighbouring pair swapped
 
 
 def test_fits_the_real_zeggs_pair(data_dir, tmp_path):
