@@ -76,16 +76,15 @@ def main() -> None:
                      "emog_beat.yaml", beat_cache(folder), folder / "emog")}
         for name, pipe in pipes.items():
             pipe.audio_features(minute)  # first-call start-up (librosa, Whisper) is not generation
-            ddim25 = 0.0
+            ddim = {}
             for n in (10, 25, 50):
-                seconds = timed(pipe, minute, steps=n, guidance=2.0)
-                ddim25 = seconds if n == 25 else ddim25
-                print(f"| {name} | DDIM {n} | {seconds:.1f} | {seconds / SPEECH_SECONDS:.2f} |", flush=True)
+                ddim[n] = timed(pipe, minute, steps=n, guidance=2.0)
+                print(f"| {name} | DDIM {n} | {ddim[n]:.1f} | {ddim[n] / SPEECH_SECONDS:.2f} |", flush=True)
             one_clip = speech[: int(pipe.clip_frames / pipe.fps * 16000)]
             clips = len(clip_starts(round(SPEECH_SECONDS * pipe.fps), pipe.clip_frames, pipe.overlap))
             ddpm = timed(pipe, one_clip, sampler="ddpm", steps=1000, guidance=2.0) * clips
             print(f"| {name} | DDPM 1000 (one clip x {clips}) | {ddpm:.1f} | {ddpm / SPEECH_SECONDS:.2f} |")
-            print(f"| {name} | DDPM 1000 / DDIM 25 | {ddpm / ddim25:.1f}x | |", flush=True)
+            print(f"| {name} | DDPM 1000 / DDIM 25 | {ddpm / ddim[25]:.1f}x | |", flush=True)
         before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         ten_minutes = np.tile(speech, int(np.ceil(600 * 16000 / len(speech))))[: 600 * 16000]
         pipe = next(iter(pipes.values()))

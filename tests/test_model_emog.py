@@ -148,12 +148,12 @@ def test_the_speech_is_heard_at_its_own_time(model: EMoG):
     order = torch.arange(x.shape[1])
     order[[2, 9]] = order[[9, 2]]
     swapped = replace(cond, audio=cond.audio[:, order])
-    with torch.no_grad():
-        assert not torch.allclose(model(x, steps(4), cond), model(x, steps(4), swapped), atol=1e-5)
-        heard, heard_swapped = model.predict_emotion(cond.audio), model.predict_emotion(swapped.audio)
+    assert not torch.allclose(model(x, steps(4), cond), model(x, steps(4), swapped), atol=1e-5)
+    heard, heard_swapped = model.predict_emotion(cond.audio), model.predict_emotion(swapped.audio)
     assert torch.allclose(heard, heard_swapped, atol=1e-5)  # the classifier pools: order does not matter
 
 
+@torch.no_grad()
 def test_an_unknown_emotion_is_read_from_the_audio(model: EMoG):
     x, cond = batch(4)
     t = steps(4)

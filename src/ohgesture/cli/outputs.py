@@ -27,16 +27,17 @@ def progress_bar(description: str, unit: str) -> Iterator[Callable[[int, int], N
 
     The bar appears at the first report, so an input error found before any work is the only line.
     """
-    bars: list[tqdm] = []
+    bar: tqdm | None = None
 
     def progress(done: int, total: int) -> None:
-        if not bars:
-            bars.append(tqdm(desc=description, unit=unit, total=total))
-        bars[0].total = total
-        bars[0].update(done - bars[0].n)
+        nonlocal bar
+        if bar is None:
+            bar = tqdm(desc=description, unit=unit, total=total)
+        bar.total = total
+        bar.update(done - bar.n)
 
     try:
         yield progress
     finally:
-        for bar in bars:
+        if bar is not None:
             bar.close()
