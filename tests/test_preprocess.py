@@ -10,6 +10,7 @@ import pytest
 from safetensors.numpy import load_file
 
 from ohgesture.cli import main
+from ohgesture.data.normalize import denormalize, normalize
 from ohgesture.data.preprocess import PreprocessSettings, preprocess, semantic_scores
 from ohgesture.data.synthetic import write_corpus
 from ohgesture.data.windows import Cache, WindowDataset, WindowSettings
@@ -52,6 +53,23 @@ def test_statistics_come_from_the_train_split_only(cache):
     statistics = load_file(cache / "normalizer.safetensors")
     np.testing.assert_allclose(statistics["motion_mean"], np.concatenate(train).mean(axis=0), atol=1e-5)
     assert not np.allclose(statistics["motion_mean"], np.concatenate(every).mean(axis=0), atol=1e-5)
+
+
+def test_channels_that_never_move_are_pinned_to_their_constant(cache):
+    index = json.loads((cache / "index.json").read_text())
+    train = np.concatenate([load_file(cache / t["file"])["motion"]
+                            for t in index["takes"] if t["split"] == "train"])
+    statistics = load_file(cache / "normalizer.safetensors")
+    still = statistics["motion_still"]
+    np.testing.assert_array_equal(still, np.ptp(train, axis=0) < 1e-4)
+    assert 0 < still.sum() < still.size  # the synthetic fingers never move; the arms do
+    np.testing.assert_array_equal(statistics["motion_std"][still], 1.0)  # unscaled, not blown up
+    noisy = np.random.default_rng(0).normal(size=(5, *still.shape)).astype(np.float32)
+    raw = denormalize(noisy, statistics, "motion")
+    constants = np.broadcast_to(statistics["motion_mean"][still], (5, still.sum()))
+    np.testing.assert_array_equal(raw[:, still], constants)
+    moving = ~still
+    np.testing.assert_allclose(normalize(raw, statistics, "motion")[:, moving], noisy[:, moving], atol=1e-4)
 
 
 def test_rerun_skips_finished_takes_and_an_interrupted_run_resumes(corpus, tmp_path):

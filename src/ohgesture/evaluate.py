@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from ohgesture.atomic import atomic_write_text
+from ohgesture.data.normalize import normalize
 from ohgesture.data.windows import Cache
 from ohgesture.errors import OhgestureError
 from ohgesture.features.audio import load_audio
@@ -102,12 +103,8 @@ def generate_features(
     names = pipe.record["audio_features"]
     parts = [cache.read(take, name, 0, take["frames"]) for name in names]
     audio = np.concatenate(
-        [
-            (p - pipe.statistics[f"{n}_mean"]) / pipe.statistics[f"{n}_std"]
-            for p, n in zip(parts, names, strict=True)
-        ],
-        axis=-1,
-    ).astype(np.float32)
+        [normalize(p, pipe.statistics, n) for p, n in zip(parts, names, strict=True)], axis=-1
+    )
     text = cache.read(take, "text", 0, take["frames"]) if pipe.record["text"] else None
     emotion = take["emotion"] if take["emotion"] in pipe.labels else None
     chunks = pipe.stream_features(audio, text, emotion=emotion, guidance=guidance, steps=steps, seed=seed)

@@ -27,6 +27,7 @@ import torch
 
 from ohgesture.checkpoint import CheckpointError, load_checkpoint
 from ohgesture.conditioning import Conditioning
+from ohgesture.data.normalize import denormalize, normalize
 from ohgesture.diffusion import Known, make_schedule
 from ohgesture.errors import OhgestureError
 from ohgesture.features.audio import AcousticSettings, acoustic_features, load_audio, motion_frame_count
@@ -116,8 +117,8 @@ class GesturePipeline:
                     device=str(self.device),
                 )
                 values = encoder.features(audio, self.fps, frames)
-            parts.append((values - self.statistics[f"{name}_mean"]) / self.statistics[f"{name}_std"])
-        return np.concatenate(parts, axis=-1).astype(np.float32)
+            parts.append(normalize(values, self.statistics, name))
+        return np.concatenate(parts, axis=-1)
 
     def text_features(self, words: Sequence[Word], frames: int) -> np.ndarray | None:
         return text_features(words, self.fps, frames) if self.record["text"] else None
@@ -132,9 +133,7 @@ class GesturePipeline:
             )
         motion = resample(subset_motion(motion, self.skeleton.names), self.fps)
         features = encode(motion, self.representation)
-        return ((features - self.statistics["motion_mean"]) / self.statistics["motion_std"]).astype(
-            np.float32
-        )
+        return normalize(features, self.statistics, "motion")
 
     # -- generation -------------------------------------------------------------------------------
 
@@ -361,7 +360,7 @@ class GesturePipeline:
         return self._decode(np.repeat(features[None], frames, axis=0), None, 0)
 
     def _decode(self, features: np.ndarray, previous: Motion | None, offset: int) -> Motion:
-        raw = features * self.statistics["motion_std"] + self.statistics["motion_mean"]
+        raw = denormalize(features, self.statistics, "motion")
         start = root_state(previous, self.representation, offset) if previous is not None else None
         return decode(raw, self.skeleton, self.fps, self.representation, start)
 

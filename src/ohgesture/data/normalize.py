@@ -17,11 +17,13 @@ from ohgesture.atomic import atomic_path
 
 NORMALIZER = "normalizer.safetensors"
 NORMALIZED = ("motion", "acoustic", "speech")
-MIN_STD = 1e-4  # channels that never move (fixed joints, padding) are left unscaled, not blown up
+MIN_STD = 1e-4  # below it a channel is still: it never moves in the train split (fixed joints, padding)
 
 
 def compute_statistics(files: Iterable[Path]) -> dict[str, np.ndarray]:
-    """``{name}_mean`` and ``{name}_std`` over all frames of the given take files, per channel.
+    """``{name}_mean`` and ``{name}_std`` over all frames of the given take files, per channel, and
+    ``{name}_still``: True on the channels that never move. A still channel is left unscaled (std 1)
+    rather than blown up, and ``denormalize`` pins it to its constant.
 
     Sums run in float64 one take at a time, so memory does not grow with the corpus.
     """
@@ -42,6 +44,7 @@ def compute_statistics(files: Iterable[Path]) -> dict[str, np.ndarray]:
         std = np.sqrt(np.maximum(second / counts[name] - mean**2, 0.0))
         statistics[f"{name}_mean"] = mean.astype(np.float32)
         statistics[f"{name}_std"] = np.where(std < MIN_STD, 1.0, std).astype(np.float32)
+        statistics[f"{name}_still"] = std < MIN_STD
     return statistics
 
 
@@ -55,8 +58,16 @@ def load_statistics(folder: Path) -> dict[str, np.ndarray]:
 
 
 def normalize(values: np.ndarray, statistics: dict[str, np.ndarray], name: str) -> np.ndarray:
-    return (values - statistics[f"{name}_mean"]) / statistics[f"{name}_std"]
+    """(values - mean) / std per channel, as float32."""
+    return ((values - statistics[f"{name}_mean"]) / statistics[f"{name}_std"]).astype(np.float32)
 
 
 def denormalize(values: np.ndarray, statistics: dict[str, np.ndarray], name: str) -> np.ndarray:
-    return values * statistics[f"{name}_std"] + statistics[f"{name}_mean"]
+    """values * std + mean per channel; a channel that never moved in training is its constant.
+
+    A model's output on a still channel is all error (the data there are 0), and unscaled: pinning it
+    keeps that error from shaking the joint. Statistics from before ``{name}_still`` pin nothing.
+    """
+    raw = values * statistics[f"{name}_std"] + statistics[f"{name}_mean"]
+    still = statistics.get(f"{name}_still")
+    return raw if still is None else np.where(still, statistics[f"{name}_mean"], raw)

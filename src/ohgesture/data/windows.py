@@ -25,7 +25,7 @@ import torch
 from safetensors import safe_open
 from torch.utils.data import Dataset
 
-from ohgesture.data.normalize import NORMALIZED, load_statistics
+from ohgesture.data.normalize import NORMALIZED, load_statistics, normalize
 from ohgesture.data.preprocess import INDEX
 from ohgesture.errors import OhgestureError
 
@@ -150,8 +150,7 @@ class WindowDataset(Dataset):
     def _normal(self, values: np.ndarray, name: str) -> np.ndarray:
         if not self.settings.normalize or name not in NORMALIZED:
             return values.astype(np.float32)
-        statistics = self.cache.statistics
-        return ((values - statistics[f"{name}_mean"]) / statistics[f"{name}_std"]).astype(np.float32)
+        return normalize(values, self.cache.statistics, name)
 
     def _mask(self, index: int, epoch: int) -> np.ndarray:
         clip = self.settings.clip_frames
