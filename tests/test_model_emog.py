@@ -11,9 +11,9 @@ import torch
 from torch.nn import functional
 
 from ohgesture.conditioning import Conditioning
-from ohgesture.diffusion import cfg, cfg_batched, make_schedule
+from ohgesture.diffusion import cfg, cfg_batched, make_schedule, q_sample
 from ohgesture.errors import ConfigError
-from ohgesture.models.emog import EMOTION_INTEGRATIONS, EMoG, EMoGConfig
+from ohgesture.models.emog import EMOTION_INTEGRATIONS, PREDICTIONS, EMoG, EMoGConfig, hidden_audio
 
 JOINTS, CHANNELS, AUDIO, EMOTIONS, SPEAKERS = 5, 6, 10, 3, 2
 TINY = EMoGConfig(
@@ -59,10 +59,12 @@ def trained(model: EMoG, steps: int = 3) -> EMoG:
     return model.eval()
 
 
-@pytest.fixture(scope="module", params=EMOTION_INTEGRATIONS)
+@pytest.fixture(scope="module", params=[(integration, window) for integration in EMOTION_INTEGRATIONS
+                                         for window in (None, 2)], ids=lambda p: f"{p[0]}-window{p[1]}")
 def model(request) -> EMoG:
     torch.set_num_threads(1)
-    return trained(tiny(request.param))
+    integration, window = request.param
+    return trained(tiny(integration, audio_window=window))
 
 
 def steps(size: int) -> torch.Tensor:
@@ -97,6 +99,35 @@ def test_bad_settings_name_the_setting():
         EMoGConfig(temporal_dim=100)
     with pytest.raises(ConfigError, match="drop_emotion must be a probability"):
         EMoGConfig(drop_emotion=1.5)
+    with pytest.raises(ConfigError, match="prediction must be one of eps, x0, v, not 'score'"):
+        EMoGConfig(prediction="score")
+    with pytest.raises(ConfigError, match="audio_window must be None or >= 0 frames, got -1"):
+        EMoGConfig(audio_window=-1)
+
+
+def test_the_audio_window_hides_far_and_padded_audio():
+    padding = torch.tensor([[False, False, False, True]])  # the last frame is padding
+    near = torch.tensor([[1, 1, 0, 0], [1, 1, 1, 0], [0, 1, 1, 0], [1, 1, 1, 0]], dtype=torch.bool)
+    torch.testing.assert_close(hidden_audio(padding, 1, 0), ~near[None])
+    in_context = torch.cat([torch.tensor([[1, 1, 1, 0]], dtype=torch.bool), near])  # the emotion token
+    torch.testing.assert_close(hidden_audio(padding, 1, 1), ~in_context[None])
+    assert hidden_audio(padding, None, 0) is padding
+
+
+@pytest.mark.parametrize("integration", EMOTION_INTEGRATIONS)
+def test_with_an_audio_window_a_frame_hears_only_the_speech_near_it(integration: str):
+    """One fusion layer reads the audio once, after its self-attention: changing the speech at frame 6
+    may change the output at frames 5-7 (window 1) and nowhere else."""
+    model = trained(tiny(integration, layers=1, audio_window=1))
+    x, cond = batch(2)
+    louder = cond.audio.clone()
+    louder[:, 6] += 3.0
+    with torch.no_grad():
+        change = (model(x, steps(2), cond) - model(x, steps(2), replace(cond, audio=louder))).abs()
+    change = change.amax((0, 2, 3))  # (N,)
+    assert (change[5:8] > 1e-4).all(), change
+    torch.testing.assert_close(change[:5], torch.zeros(5), atol=1e-5, rtol=0)
+    torch.testing.assert_close(change[8:], torch.zeros(4), atol=1e-5, rtol=0)
 
 
 @torch.no_grad()
@@ -254,8 +285,10 @@ def fit(model: EMoG, x0: torch.Tensor, cond: Conditioning, steps: int, lr: float
     return history
 
 
-def test_a_tiny_model_overfits_one_batch():
-    model = tiny(drop_emotion=0.0).train()
+@pytest.mark.parametrize("prediction", PREDICTIONS)
+def test_a_tiny_model_overfits_one_batch(prediction: str):
+    model = tiny(drop_emotion=0.0, prediction=prediction).train()
+    assert model.prediction == prediction
     x0, cond = batch(4)
     audio = cond.audio + 2.0 * functional.one_hot(cond.emotion, AUDIO)[:, None]  # the emotion is audible
     history = fit(model, x0, replace(cond, audio=audio), steps=200, lr=3e-3)
@@ -287,3 +320,48 @@ def test_fits_real_zeggs_windows(data_dir):
     first, last = history[0], history[-1]
     assert last["loss"] < first["loss"] / 5
     assert last["mse"] < first["mse"] / 2
+
+
+TOY = replace(TINY, clip_frames=34, joint_dim=32, temporal_dim=64, heads=4, audio_dim=32, audio_window=2,
+              lambda_rec=0.1, drop_emotion=0.0)
+
+
+def spike_driven(size: int, generator: torch.Generator) -> tuple[torch.Tensor, Conditioning]:
+    """Clips whose joint 0, channel 0 is a smoothed copy of a spike train heard in audio channel 0 at the
+    same frames; all else is still. Only the timing of the audio says where the bumps are."""
+    frames = TOY.clip_frames
+    spikes = (torch.rand(size, frames, generator=generator) < 0.15).float()  # (B, N)
+    audio = 0.3 * torch.randn(size, frames, AUDIO, generator=generator)
+    audio[..., 0] = 3 * spikes
+    kernel = torch.tensor([0.25, 0.5, 1.0, 0.5, 0.25])
+    bumps = functional.conv1d(spikes[:, None], kernel[None, None], padding=2)[:, 0]  # (B, N)
+    x0 = torch.zeros(size, frames, JOINTS, CHANNELS)
+    x0[:, :, 0, 0] = 2 * bumps - 0.5
+    emotion = torch.zeros(size, dtype=torch.long)
+    return x0, Conditioning(audio=audio, emotion=emotion, speaker=emotion)
+
+
+@pytest.mark.slow
+def test_with_an_audio_window_the_timing_of_the_speech_is_learnt():
+    """With the audio in time, the noise on the driven channel is predictable; shuffled, it is not. With
+    full attention (``audio_window=None``) the two errors stay equal after the same training (0.742 and
+    0.740 when this test was written): the paper's cross-attention does not learn the timing this fast."""
+    torch.manual_seed(0)
+    model = EMoG(TOY, JOINTS, CHANNELS, AUDIO, 0, EMOTIONS, SPEAKERS)
+    optimizer = torch.optim.AdamW(model.parameters(), lr=1e-3)
+    generator = torch.Generator().manual_seed(1)
+    for _ in range(600):
+        x0, cond = spike_driven(32, generator)
+        loss = model.training_loss(x0, cond, SCHEDULE, generator)["loss"]
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    x0, cond = spike_driven(256, torch.Generator().manual_seed(99))
+    shuffled = replace(cond, audio=cond.audio[:, torch.randperm(TOY.clip_frames)])
+    t = torch.full((256,), 100)
+    noise = torch.randn(x0.shape, generator=torch.Generator().manual_seed(5))
+    x_t = q_sample(SCHEDULE, x0, t, noise)
+    with torch.no_grad():
+        aligned, unaligned = [(model.eval()(x_t, t, c) - noise)[:, :, 0, 0].pow(2).mean().item()
+                              for c in (cond, shuffled)]
+    assert aligned < unaligned / 3, f"noise error {aligned:.3f} in time, {unaligned:.3f} shuffled"

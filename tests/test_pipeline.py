@@ -31,16 +31,20 @@ def cache(tmp_path_factory):
     return out
 
 
-def trained(cache, tmp_path_factory, name: str) -> GesturePipeline:
-    config = load_config(TrainConfig, CONFIGS / f"{name}_tiny.yaml", ["train.steps=20", "train.batch_size=8"])
+def trained(cache, tmp_path_factory, name: str, *overrides: str) -> GesturePipeline:
+    config = load_config(TrainConfig, CONFIGS / f"{name}_tiny.yaml",
+                         ["train.steps=20", "train.batch_size=8", *overrides])
     out = tmp_path_factory.mktemp(name)
     Trainer(config, cache, out).fit()
     return GesturePipeline.from_pretrained(out / "checkpoint")
 
 
-@pytest.fixture(scope="module", params=["ohgesture", "emog"])
+PIPES = {"ohgesture": ("ohgesture",), "emog": ("emog",), "emog_x0": ("emog", "model.emog.prediction=x0")}
+
+
+@pytest.fixture(scope="module", params=list(PIPES))
 def pipe(request, cache, tmp_path_factory):
-    return trained(cache, tmp_path_factory, request.param)
+    return trained(cache, tmp_path_factory, *PIPES[request.param])
 
 
 @pytest.fixture(scope="module")
@@ -110,7 +114,7 @@ def test_a_seed_pose_leads_into_the_first_frames(pipe, speech, tmp_path):
     def closeness(m):
         return np.abs(np.sum(m.rotations[0] * last, -1)).min()
 
-    if pipe.model.prediction == "eps":  # EMoG inpaints the seed frames: exactly the seed pose
+    if not pipe.model.seed_gesture:  # EMoG inpaints the seed frames: exactly the seed pose
         assert closeness(motion) == pytest.approx(1.0, abs=1e-4)
     assert closeness(motion) > 0.99 > closeness(unseeded)
 

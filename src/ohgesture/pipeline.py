@@ -81,7 +81,7 @@ class GesturePipeline:
         self.fps = float(record["fps"])
         self.clip_frames = int(record["clip_frames"])
         self.seed_frames = int(record["seed_frames"])
-        self.overlap = self.seed_frames if self.model.prediction == "x0" else EMOG_OVERLAP
+        self.overlap = self.seed_frames if self.model.seed_gesture else EMOG_OVERLAP
         if self.clip_frames < self.overlap + self.seed_frames + 1:
             raise CheckpointError(
                 self.directory,
@@ -323,7 +323,7 @@ class GesturePipeline:
         frames for the first clip, then the previous clip's frames before the overlap. EMoG fixes its
         first 4 frames by inpainting: the seed pose's last frames, then the previous clip's last frames.
         """
-        if self.model.prediction == "x0":
+        if self.model.seed_gesture:
             if index == 0:
                 source = request.seed_features
             else:

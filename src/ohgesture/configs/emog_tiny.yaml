@@ -11,6 +11,7 @@ model:
     layers: 2
     heads: 4
     audio_dim: 32
+    audio_window: 3      # each frame hears the speech within 3 frames (0.2 s) of its own
     ff_mult: 2
     dropout: 0.0
     lambda_rec: 0.1

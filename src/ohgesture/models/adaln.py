@@ -55,11 +55,14 @@ class GatedResidual(nn.Module):
 
 
 def attend(
-    attention: nn.MultiheadAttention, query: Tensor, context: Tensor, padding: Tensor | None
+    attention: nn.MultiheadAttention, query: Tensor, context: Tensor, hidden: Tensor | None
 ) -> Tensor:
-    """Multi-head attention of ``query`` (B, N, D) over ``context`` (B, M, Dk); ``padding`` (B, M) is True
-    on the keys to ignore."""
-    return attention(query, context, context, key_padding_mask=padding, need_weights=False)[0]
+    """Multi-head attention of ``query`` (B, N, D) over ``context`` (B, M, Dk). ``hidden`` is True where
+    a key is hidden: (B, M) for keys hidden from every query (padding), or (B, N, M) per query."""
+    if hidden is not None and hidden.ndim == 3:
+        per_head = hidden.repeat_interleave(attention.num_heads, dim=0)  # (B * heads, N, M)
+        return attention(query, context, context, attn_mask=per_head, need_weights=False)[0]
+    return attention(query, context, context, key_padding_mask=hidden, need_weights=False)[0]
 
 
 class AdaLNFusionBlock(nn.Module):
@@ -94,13 +97,14 @@ class AdaLNFusionBlock(nn.Module):
         padding: Tensor | None = None,
         context_paddings: Sequence[Tensor | None] | None = None,
     ) -> Tensor:
-        """x (B, N, D), cond (B, Dc), contexts [(B, M_k, D_k)]; ``padding`` (B, N) and
-        ``context_paddings`` [(B, M_k)] True on tokens to ignore. Returns (B, N, D)."""
+        """x (B, N, D), cond (B, Dc), contexts [(B, M_k, D_k)]; ``padding`` (B, N) True on tokens to
+        ignore, ``context_paddings`` the hidden keys of each context, (B, M_k) or per query (B, N, M_k)
+        (see ``attend``). Returns (B, N, D)."""
         context_paddings = context_paddings or [None] * len(contexts)
         first, *middle, last = self.residuals
         x = first(x, cond, lambda h: attend(self.self_attention, h, h, padding))
         for residual, attention, context, context_padding in zip(
             middle, self.cross_attentions, contexts, context_paddings, strict=True
         ):
-            x = residual(x, cond, partial(attend, attention, context=context, padding=context_padding))
+            x = residual(x, cond, partial(attend, attention, context=context, hidden=context_padding))
         return last(x, cond, self.feed_forward)

@@ -26,12 +26,13 @@ from torch import Tensor, nn
 from torch.nn import functional
 
 from ohgesture.conditioning import Conditioning
-from ohgesture.diffusion import Schedule, eps_to_x0, q_sample, sample_timesteps
+from ohgesture.diffusion import Schedule, predict_x0, q_sample, sample_timesteps, training_target
 from ohgesture.errors import ConfigError
 from ohgesture.models.adaln import AdaLN, AdaLNFusionBlock
 from ohgesture.models.embeddings import LabelEmbedding, TimestepEmbedding, bernoulli_drop, sinusoidal
 
 EMOTION_INTEGRATIONS = ("adaln", "cross_attention", "in_context")
+PREDICTIONS = ("eps", "x0", "v")
 
 
 @dataclass(frozen=True)
@@ -46,10 +47,17 @@ class EMoGConfig:
     layers, heads, ff_mult, dropout: the fusion layers (L = 8), attention heads of every Transformer,
         feed-forward width as a multiple of the token width, dropout
     audio_dim: width the audio features are projected to before the cross-attention and the classifier
+    audio_window: how many frames of audio on either side of its own each frame's cross-attention sees;
+        None lets every frame see the whole clip (the paper's plain cross-attention). A window makes the
+        timing of the speech a given instead of something to learn: a small model trained for minutes
+        does not learn it through full attention (see docs/models.md)
     emotion_integration: how the emotion enters (Table 2): "adaln" (the paper's best), "cross_attention"
         (the emotion embedding is the keys/values of an extra cross-attention, Eq. 5-6), "in_context"
         (an extra token before the frames)
     lambda_rec: weight of L_rec in Eq. 11; the paper does not give it, 1.0 weighs the terms equally
+    prediction: what the network outputs: "eps" (the paper), or "x0" or "v" (ours, for small models: an
+        eps network must match the noise in x_t to the last digit for x0 to come out smooth, which a
+        tiny one trained for minutes does not; see docs/models.md). L_mse is on that target.
     drop_emotion: training probability of replacing the emotion by its null embedding (for CFG)
     """
 
@@ -61,10 +69,12 @@ class EMoGConfig:
     layers: int = 8
     heads: int = 8
     audio_dim: int = 128
+    audio_window: int | None = None
     ff_mult: int = 4
     dropout: float = 0.1
     emotion_integration: Literal["adaln", "cross_attention", "in_context"] = "adaln"
     lambda_rec: float = 1.0
+    prediction: Literal["eps", "x0", "v"] = "eps"
     drop_emotion: float = 0.1
 
     def __post_init__(self) -> None:
@@ -82,6 +92,10 @@ class EMoGConfig:
         for name in ("dropout", "drop_emotion"):
             if not 0 <= getattr(self, name) <= 1:
                 raise ConfigError(f"{name} must be a probability in [0, 1], got {getattr(self, name)}")
+        if self.prediction not in PREDICTIONS:
+            raise ConfigError(f"prediction must be one of {', '.join(PREDICTIONS)}, not {self.prediction!r}")
+        if self.audio_window is not None and self.audio_window < 0:
+            raise ConfigError(f"audio_window must be None or >= 0 frames, got {self.audio_window}")
         if self.lambda_rec < 0:
             raise ConfigError(f"lambda_rec must not be negative, got {self.lambda_rec}")
 
@@ -129,8 +143,8 @@ class TemporalAwareTransformer(nn.Module):
 
 
 class EMoG(nn.Module):
-    """The EMoG eps denoiser: ``forward(x_t (B, N, J, C), t (B,), cond) -> eps_hat (B, N, J, C)``, N <=
-    ``config.clip_frames``.
+    """The EMoG denoiser: ``forward(x_t (B, N, J, C), t (B,), cond) -> eps_hat (B, N, J, C)``, N <=
+    ``config.clip_frames`` (x0_hat or v_hat with ``config.prediction``).
 
     ``audio_dim`` is the width of the incoming per-frame speech features (the paper: wav2vec 2.0).
     ``text_dim`` is taken for the shared constructor signature; EMoG reads no transcript. An emotion id
@@ -139,7 +153,7 @@ class EMoG(nn.Module):
     classifier-free guidance) comes only from ``cond.drop_emotion``.
     """
 
-    prediction: ClassVar[Literal["x0", "eps"]] = "eps"
+    seed_gesture: ClassVar[bool] = False  # seed poses are inpainted at sampling time, not a condition
 
     def __init__(
         self,
@@ -182,6 +196,10 @@ class EMoG(nn.Module):
         self.final_norm = AdaLN(width, width)
         self.decode = nn.Linear(width, num_joints * channels)
 
+    @property
+    def prediction(self) -> Literal["eps", "x0", "v"]:
+        return self.config.prediction
+
     def forward(self, x_t: Tensor, t: Tensor, cond: Conditioning) -> Tensor:
         frames = self.check_shapes(x_t, cond)
         x, audio, valid = self.padded(x_t, cond)  # (B, N', J, C), (B, N', Da), (B, N')
@@ -196,8 +214,8 @@ class EMoG(nn.Module):
             context = context + emotion
         h = self.frames(x, padding) + self.correlation(self.joints(x))[:, None]  # (B, N', W)
         h = self.fused(h, context, emotion, self.timed(speech), padding)
-        eps = self.decode(self.final_norm(h, context))  # (B, N', J*C)
-        return eps.reshape(*x.shape)[:, :frames]
+        output = self.decode(self.final_norm(h, context))  # (B, N', J*C)
+        return output.reshape(*x.shape)[:, :frames]
 
     @staticmethod
     def timed(speech: Tensor) -> Tensor:
@@ -211,9 +229,10 @@ class EMoG(nn.Module):
         Besides the AdaLN condition (in ``context`` already for "adaln", Eq. 3-4), the emotion can be
         the keys and values of a second cross-attention (Eq. 5-6) or a token before the frames."""
         integration = self.config.emotion_integration
-        contexts, context_paddings = [speech], [padding]
+        leading = int(integration == "in_context")
+        contexts, context_paddings = [speech], [hidden_audio(padding, self.config.audio_window, leading)]
         if integration == "cross_attention":
-            contexts, context_paddings = [speech, emotion[:, None]], [padding, None]
+            contexts, context_paddings = [speech, emotion[:, None]], [context_paddings[0], None]
         if integration == "in_context":
             h = torch.cat([emotion[:, None], h], dim=1)  # (B, 1 + N', W)
             padding = functional.pad(padding, (1, 0), value=False)
@@ -266,11 +285,12 @@ class EMoG(nn.Module):
     ) -> dict[str, Tensor]:
         """``L = L_mse + lambda_rec * L_rec + L_ce`` (Eq. 11) on one batch x0 (B, N, J, C).
 
-        L_mse: mean squared error of the predicted noise (Eq. 9), per valid frame.
-        L_rec: x0_hat from the predicted noise (Eq. 7); per valid frame the Euclidean norm of the error
-            over all joint channels, averaged (Eq. 8). The conversion multiplies eps errors by
-            sqrt((1 - abar) / abar): about 160 at the last step of the linear schedule, 20 000 for the
-            cosine one, so EMoG belongs on the linear schedule of DDPM, which the paper follows.
+        L_mse: mean squared error of the predicted noise (Eq. 9), per valid frame; of the predicted x0 or
+            v with ``config.prediction`` "x0" or "v".
+        L_rec: x0_hat from the predicted noise (Eq. 7), or from the x0 or v predicted; per valid frame
+            the Euclidean norm of the error over all joint channels, averaged (Eq. 8). Eq. 7 multiplies
+            eps errors by sqrt((1 - abar) / abar): about 160 at the last step of the linear schedule,
+            20 000 for the cosine one, so eps EMoG belongs on the linear schedule of DDPM, as in the paper.
         L_ce: cross-entropy of the classifier against the emotion labels (Eq. 10), on the samples whose
             label is known. The emotion is dropped to its null embedding with ``config.drop_emotion``
             (on top of ``cond.drop_emotion``); the classifier still learns from those samples.
@@ -282,15 +302,30 @@ class EMoG(nn.Module):
         drop = bernoulli_drop(batch, self.config.drop_emotion, device, generator)
         if cond.drop_emotion is not None:
             drop = drop | cond.drop_emotion
-        eps = self(x_t, schedule.timesteps.to(device)[t], replace(cond, drop_emotion=drop))
+        output = self(x_t, schedule.timesteps.to(device)[t], replace(cond, drop_emotion=drop))
 
         weights = valid_frames(cond.frame_mask, x0).to(x0.dtype)  # (B, N)
-        mse = masked_mean(((eps - noise) ** 2).mean(dim=(2, 3)), weights)
-        x0_hat = eps_to_x0(schedule, x_t, t, eps)
+        target = training_target(self.prediction, x0, noise, t, schedule)
+        mse = masked_mean(((output - target) ** 2).mean(dim=(2, 3)), weights)
+        x0_hat = predict_x0(self.prediction, output, x_t, t, schedule)
         rec = masked_mean(torch.linalg.vector_norm((x0_hat - x0).flatten(2), dim=-1), weights)
         ce = known_label_cross_entropy(self.predict_emotion(cond.audio, cond.frame_mask), cond.emotion)
         loss = mse + self.config.lambda_rec * rec + ce
         return {"loss": loss, "mse": mse.detach(), "rec": rec.detach(), "ce": ce.detach()}
+
+
+def hidden_audio(padding: Tensor, window: int | None, leading: int) -> Tensor:
+    """The audio keys hidden from each query of the fusion layers: the padded frames (B, N), and with a
+    ``window`` also the audio farther than ``window`` frames from the query's own frame, (B, leading + N,
+    N). The ``leading`` tokens before the frames (the in-context emotion) and padded frames see all the
+    valid audio, so no query is left without a key."""
+    if window is None:
+        return padding
+    frames = torch.arange(padding.shape[1], device=padding.device)
+    far = (frames[:, None] - frames[None, :]).abs() > window  # (N, N)
+    far = functional.pad(far, (0, 0, leading, 0), value=False)  # (leading + N, N)
+    valid_queries = functional.pad(~padding, (leading, 0), value=False)  # (B, leading + N)
+    return padding[:, None, :] | (far[None] & valid_queries[:, :, None])
 
 
 def valid_frames(frame_mask: Tensor | None, like: Tensor) -> Tensor:

@@ -79,6 +79,7 @@ class OHGesture(nn.Module):
     """
 
     prediction: ClassVar[Literal["x0", "eps"]] = "x0"
+    seed_gesture: ClassVar[bool] = True  # the frames before the clip are a condition (EMoG inpaints them)
 
     def __init__(
         self,
