@@ -81,6 +81,14 @@ def test_an_incompatible_checkpoint_is_refused(cache, tmp_path):
         Trainer(tiny("emog"), cache, tmp_path / "run", resume=True)
 
 
+def test_a_checkpoint_of_other_model_settings_is_refused(cache, tmp_path):
+    Trainer(tiny("emog"), cache, tmp_path / "run").fit(stop_after=3)
+    with pytest.raises(CheckpointError, match="other model settings: prediction 'eps' -> 'x0'"):
+        Trainer(tiny("emog", "model.emog.prediction=x0"), cache, tmp_path / "run", resume=True)
+    resumed = Trainer(tiny("emog", "train.steps=8"), cache, tmp_path / "run", resume=True)  # steps may grow
+    assert resumed.step == 3
+
+
 def test_cli_trains_refuses_to_overwrite_and_names_misspelt_keys(cache, tmp_path, capsys):
     flags = ["train", "--config", str(CONFIGS / "ohgesture_tiny.yaml"), "--data", str(cache),
              "--out", str(tmp_path / "run"), "--max-steps", "2"]

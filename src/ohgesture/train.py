@@ -181,6 +181,15 @@ def run_config(config: TrainConfig, cache: Cache) -> dict[str, Any]:
     }
 
 
+def changed_model_settings(before: dict[str, Any], now: dict[str, Any]) -> list[str]:
+    """``"key old -> new"`` for each setting of the model family that differs between two run records.
+    Settings that change no weight shape (prediction, audio_window, dropout) would otherwise resume
+    silently on another model. A setting only one record has (added to the code since) is not compared."""
+    old, new = (record["train_config"]["model"][record["model"]] for record in (before, now))
+    shared = sorted(old.keys() & new.keys())
+    return [f"{key} {old[key]!r} -> {new[key]!r}" for key in shared if old[key] != new[key]]
+
+
 def learning_rate_factor(step: int, train) -> float:
     """Linear warmup to 1, then cosine decay to ``min_lr_ratio`` at ``steps``."""
     if step < train.warmup_steps:
@@ -228,6 +237,10 @@ class Trainer:
             if checkpoint.config.get(key) != self.record[key]:
                 raise CheckpointError(self.checkpoint_dir, f"was trained with another {key} "
                                       f"({checkpoint.config.get(key)!r}), not {self.record[key]!r}")
+        changed = changed_model_settings(checkpoint.config, self.record)
+        if changed:
+            raise CheckpointError(self.checkpoint_dir,
+                                  f"was trained with other model settings: {', '.join(changed)}")
         state = checkpoint.trainer_state()
         if state is None:
             raise CheckpointError(self.checkpoint_dir, f"has no {TRAINER_STATE} to resume from")
