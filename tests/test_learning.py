@@ -121,7 +121,7 @@ def trained(request) -> Trained:
 
 
 @pytest.fixture(params=["ohgesture", "emog_x0"])
-def timed(request) -> Trained:
+def beat_model(request) -> Trained:
     """The models whose beats are tested: OHGesture, and EMoG's network predicting x0 (see above)."""
     return request.getfixturevalue(request.param)
 
@@ -206,13 +206,13 @@ def test_the_loss_falls_by_a_clear_factor(trained):
     assert last < first / 5, f"loss {first:.4f} -> {last:.4f}"
 
 
-def test_generated_beats_fall_on_the_onsets_of_unseen_speech(timed, cache, corpus):
-    held = held_out(cache, timed.config)
+def test_generated_beats_fall_on_the_onsets_of_unseen_speech(beat_model, cache, corpus):
+    held = held_out(cache, beat_model.config)
     corpus_takes = [path.stem for path in sorted(corpus.glob("*.bvh"))]
     onsets = stroke_onsets(held.names, corpus_takes)
     truth_own, truth_other = beat_scores(held.batch["motion"], held, onsets, cache)
     assert truth_own > truth_other + 0.3  # the score separates the corpus's own structure
-    scores = [beat_scores(generate(timed, held, seed=seed), held, onsets, cache) for seed in range(4)]
+    scores = [beat_scores(generate(beat_model, held, seed=seed), held, onsets, cache) for seed in range(4)]
     own, other = np.mean(scores, axis=0)
     assert own > other + 0.03, f"BeatAlign {own:.3f} on its own speech, {other:.3f} on other speech"
 

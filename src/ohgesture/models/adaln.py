@@ -95,16 +95,16 @@ class AdaLNFusionBlock(nn.Module):
         cond: Tensor,
         contexts: Sequence[Tensor],
         padding: Tensor | None = None,
-        context_paddings: Sequence[Tensor | None] | None = None,
+        hidden_keys: Sequence[Tensor | None] | None = None,
     ) -> Tensor:
         """x (B, N, D), cond (B, Dc), contexts [(B, M_k, D_k)]; ``padding`` (B, N) True on tokens to
-        ignore, ``context_paddings`` the hidden keys of each context, (B, M_k) or per query (B, N, M_k)
+        ignore, ``hidden_keys`` the hidden keys of each context, (B, M_k) or per query (B, N, M_k)
         (see ``attend``). Returns (B, N, D)."""
-        context_paddings = context_paddings or [None] * len(contexts)
+        hidden_keys = hidden_keys or [None] * len(contexts)
         first, *middle, last = self.residuals
         x = first(x, cond, lambda h: attend(self.self_attention, h, h, padding))
-        for residual, attention, context, context_padding in zip(
-            middle, self.cross_attentions, contexts, context_paddings, strict=True
+        for residual, attention, context, hidden in zip(
+            middle, self.cross_attentions, contexts, hidden_keys, strict=True
         ):
-            x = residual(x, cond, partial(attend, attention, context=context, hidden=context_padding))
+            x = residual(x, cond, partial(attend, attention, context=context, hidden=hidden))
         return last(x, cond, self.feed_forward)

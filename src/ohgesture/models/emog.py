@@ -230,14 +230,15 @@ class EMoG(nn.Module):
         the keys and values of a second cross-attention (Eq. 5-6) or a token before the frames."""
         integration = self.config.emotion_integration
         leading = int(integration == "in_context")
-        contexts, context_paddings = [speech], [hidden_audio(padding, self.config.audio_window, leading)]
+        audio_hidden = hidden_audio(padding, self.config.audio_window, leading)
+        contexts, hidden_keys = [speech], [audio_hidden]
         if integration == "cross_attention":
-            contexts, context_paddings = [speech, emotion[:, None]], [context_paddings[0], None]
+            contexts, hidden_keys = [speech, emotion[:, None]], [audio_hidden, None]
         if integration == "in_context":
             h = torch.cat([emotion[:, None], h], dim=1)  # (B, 1 + N', W)
             padding = functional.pad(padding, (1, 0), value=False)
         for block in self.fusion:
-            h = block(h, context, contexts, padding, context_paddings)
+            h = block(h, context, contexts, padding, hidden_keys)
         return h[:, 1:] if integration == "in_context" else h
 
     def predict_emotion(self, audio: Tensor, frame_mask: Tensor | None = None) -> Tensor:
