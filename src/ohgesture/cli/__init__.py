@@ -16,7 +16,7 @@ from ohgesture import __version__
 from ohgesture.errors import OhgestureError
 
 COMMANDS = ["demo", "synthesize", "preprocess", "train", "generate", "evaluate", "render", "view",
-            "transcribe", "train-fgd", "train-emotion-probe", "info"]
+            "export", "retarget", "transcribe", "train-fgd", "train-emotion-probe", "info"]
 
 
 def build_parser() -> argparse.ArgumentParser:
