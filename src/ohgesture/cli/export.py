@@ -26,7 +26,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ohgesture.export.formats import check_output, read_motion, write_motion
 
-    check_output(args.out, {".glb": "binary glTF 2.0", ".fbx": "FBX (through Blender)"})
+    check_output(args.out, {".glb": "binary glTF 2.0", ".fbx": "FBX, through Blender"})
     motion = read_motion(args.motion)
     refuse_existing(args.out, args.force)
     write_motion(motion, args.out, units=args.units, mesh=args.mesh)

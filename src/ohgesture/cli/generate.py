@@ -9,7 +9,6 @@ import numpy as np
 
 from ohgesture.atomic import atomic_path
 from ohgesture.cli.outputs import progress_bar, refuse_existing
-from ohgesture.motion import write_bvh
 from ohgesture.pipeline import GesturePipeline
 
 
@@ -34,7 +33,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                                               "hands, arms, or joint names), comma-separated")
     parser.add_argument("--reference", type=Path, help="BVH to edit: the other joints are kept")
     parser.add_argument("--seed", type=int, default=0, help="random seed (same seed, same motion)")
-    parser.add_argument("--out", type=Path, required=True, help="output BVH")
+    parser.add_argument("--out", type=Path, required=True,
+                        help="output motion: .bvh, .glb (glTF with a mannequin) or .fbx (through Blender)")
+    parser.add_argument("--rig", metavar="PRESET|RIG", help="retarget onto a rig file (BVH, GLB) or a preset "
+                                                           "(mixamo, vrm, smplx, beat, zeggs, bandai)")
     parser.add_argument("--npz", type=Path, help="also write features and joint positions as NPZ")
     parser.add_argument("--video", type=Path, help="also render an MP4 with the speech")
     parser.add_argument("--force", action="store_true", help="replace existing outputs")
@@ -42,6 +44,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ohgesture.export.formats import check_output, write_motion
+    from ohgesture.export.retarget import load_rig, retarget
+
+    check_output(args.out)
+    rig = None if args.rig is None else load_rig(args.rig)
     for path in (args.out, args.npz, args.video):
         if path is not None:
             refuse_existing(path, args.force)
@@ -52,7 +59,9 @@ def run(args: argparse.Namespace) -> int:
                       emotion_to=args.emotion_to, mix=args.mix, guidance=args.guidance, steps=args.steps,
                       sampler=args.sampler, seed=args.seed, seed_bvh=args.seed_bvh, edit_joints=edit,
                       reference=args.reference, progress=progress)
-    write_bvh(motion, args.out)
+    if rig is not None:
+        motion = retarget(motion, rig)
+    write_motion(motion, args.out)
     if args.npz is not None:
         with atomic_path(args.npz) as temporary, open(temporary, "wb") as file:
             np.savez(file, rotations=motion.rotations.astype(np.float32), root=motion.root_positions,

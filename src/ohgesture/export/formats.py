@@ -12,7 +12,7 @@ from pathlib import Path
 from ohgesture.errors import InputFileError
 from ohgesture.motion.motion import Motion
 
-OUTPUT_FORMATS = {".bvh": "BVH", ".glb": "binary glTF 2.0", ".fbx": "FBX (through Blender)"}
+OUTPUT_FORMATS = {".bvh": "BVH", ".glb": "binary glTF 2.0", ".fbx": "FBX, through Blender"}
 INPUT_FORMATS = {".bvh": "BVH", ".glb": "binary glTF 2.0", ".gltf": "glTF 2.0", ".npz": "SMPL-X parameters"}
 
 

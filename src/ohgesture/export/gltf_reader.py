@@ -12,6 +12,7 @@ read through their key values).
 from __future__ import annotations
 
 import os
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -76,7 +77,9 @@ def read_gltf(path: str | os.PathLike) -> Motion:
 
 def _load(path: Path) -> gl.GLTF2:
     try:
-        gltf = gl.GLTF2().load(str(path))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # pygltflib warns, then fails, on a file that is not glTF
+            gltf = gl.GLTF2().load(str(path))
     except FileNotFoundError:
         raise InputFileError(path, "file not found") from None
     except Exception as error:  # pygltflib raises whatever its JSON and struct parsing raise
