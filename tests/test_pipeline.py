@@ -187,5 +187,6 @@ def test_evaluate_scores_the_model_beside_the_baselines(pipe, cache, tmp_path, c
     truth, model = report["scores"]["ground_truth"], report["scores"]["model"]
     assert abs(truth["fgd_raw"]) < 1e-6 < model["fgd_raw"]
     assert 0.0 <= model["beat_align"] <= 1.0 and report["scores"]["mean_pose"]["l1_diversity"] < 1e-6
+    assert truth["acceleration_ratio"] == pytest.approx(1.0) and report["scores"]["noise"]["jerk_ratio"] > 1
     assert "| ground_truth |" in out.with_suffix(".md").read_text()
     assert main(args) == 2 and "exists already" in capsys.readouterr().err

@@ -3,8 +3,10 @@ the baselines (ground truth, mean pose, a random real clip, noise) scored by the
 
 Metrics (definitions in :mod:`ohgesture.metrics`): FGD in raw feature space, and in the latent space of
 a trained FGD encoder when one is given; BeatAlign (BEAT's definition, sigma 0.3 s, at the true sample
-rate) and the speed-onset correlation; SRGR on Euler angles weighted by the semantic scores; L1
-diversity; and, with an emotion probe, how often the requested emotion is recognised.
+rate) and the speed-onset correlation; the GENEA smoothness measures (mean acceleration and jerk of
+joint positions at the checkpoint's frame rate, and their ratios to the ground truth's); SRGR on Euler
+angles weighted by the semantic scores; L1 diversity; and, with an emotion probe, how often the
+requested emotion is recognised.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from ohgesture.metrics import (
     load_motion_encoder,
     motion_beats,
     raw_fgd,
+    smoothness_scores,
     speed_onset_correlation,
     srgr,
     windows_of,
@@ -131,6 +134,7 @@ def score(
     result = {
         "fgd_raw": raw_fgd(np.concatenate(real_flat), np.concatenate(flat)),
         "l1_diversity": l1_diversity(positions),
+        **smoothness_scores(positions, [m.global_positions() for m in real_motions], pipe.fps),
     }
     if encoder is not None:
         window = encoder.config()["window"]

@@ -1,6 +1,7 @@
 """Evaluation metrics of co-speech gesture generation, as BEAT and the EMoG paper define them: FGD (with
 its trainable motion encoder), BeatAlign, SRGR, L1 diversity, emotion recognisability; the plots; and
-the baselines every report shows beside a model. Each function's docstring gives the definition and
+the baselines every report shows beside a model; and the GENEA challenge's smoothness measures (mean
+acceleration and jerk of joint positions). Each function's docstring gives the definition and
 where it departs from BEAT's public code, and why."""
 
 from ohgesture.metrics.baselines import baselines, mean_pose_baseline, noise_baseline, random_clip_baseline
@@ -35,6 +36,15 @@ from ohgesture.metrics.fgd import (
 )
 from ohgesture.metrics.frechet import frechet_distance
 from ohgesture.metrics.plots import plot_beat_alignment, plot_speed_profiles, plot_tsne
+from ohgesture.metrics.smoothness import (
+    acceleration_per_joint,
+    jerk_per_joint,
+    joint_derivative,
+    mean_acceleration,
+    mean_jerk,
+    smoothness_ratio,
+    smoothness_scores,
+)
 from ohgesture.metrics.srgr import srgr
 
 __all__ = [
@@ -42,6 +52,7 @@ __all__ = [
     "EmotionProbe",
     "MetricError",
     "MotionEncoder",
+    "acceleration_per_joint",
     "audio_beats",
     "autoencoder_loss",
     "baselines",
@@ -50,10 +61,14 @@ __all__ = [
     "evaluate_probe",
     "fgd",
     "frechet_distance",
+    "jerk_per_joint",
+    "joint_derivative",
     "joint_speeds",
     "l1_diversity",
     "load_emotion_probe",
     "load_motion_encoder",
+    "mean_acceleration",
+    "mean_jerk",
     "mean_pose_baseline",
     "mean_speed",
     "motion_beats",
@@ -65,6 +80,8 @@ __all__ = [
     "random_clip_baseline",
     "raw_fgd",
     "sample_diversity",
+    "smoothness_ratio",
+    "smoothness_scores",
     "speed_onset_correlation",
     "srgr",
     "train_emotion_probe",
