@@ -14,6 +14,7 @@ from ohgesture.data.normalize import denormalize, normalize
 from ohgesture.data.preprocess import PreprocessSettings, preprocess, semantic_scores
 from ohgesture.data.synthetic import write_corpus
 from ohgesture.data.windows import Cache, WindowDataset, WindowSettings
+from ohgesture.errors import InputFileError
 from ohgesture.motion import read_bvh
 
 FAST = PreprocessSettings(fps=15.0, speech_encoder=None, text=False)
@@ -87,7 +88,11 @@ def test_rerun_skips_finished_takes_and_an_interrupted_run_resumes(corpus, tmp_p
     index = preprocess("folder", corpus, out, FAST)
     assert len(index["takes"]) == 8
     assert all((out / "takes" / name).stat().st_mtime_ns == stamp for name, stamp in stamps.items())
-    other = preprocess("folder", corpus, out, PreprocessSettings(fps=10.0, speech_encoder=None, text=False))
+    slower = PreprocessSettings(fps=10.0, speech_encoder=None, text=False)
+    with pytest.raises(InputFileError, match=r"other settings \(fps 15.0 -> 10.0\); use --force"):
+        preprocess("folder", corpus, out, slower)  # runs trained on the cache could not resume
+    assert all((out / "takes" / name).stat().st_mtime_ns == stamp for name, stamp in stamps.items())
+    other = preprocess("folder", corpus, out, slower, force=True)
     assert other["takes"][0]["frames"] == 50  # other settings: every take made again
 
 

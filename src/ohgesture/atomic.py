@@ -1,35 +1,106 @@
 """Atomic file output: write to a temporary name beside the target, then rename over it.
 
 A crash or a full disk never leaves a half-written file under the final name, and an existing file is
-only replaced once the new one is complete.
+only replaced once the new one is complete. Outputs follow the umask (temporary files and folders are
+made private by ``tempfile``; they are opened up before they get their final name).
+
+Targets named with :func:`refuse_replacing` (the command line does so for every output not given
+``--force``) are never replaced: their final step is a hard link, which fails when the name exists, so
+of two runs writing the same new file at once exactly one succeeds and the other says so.
 """
 
 from __future__ import annotations
 
 import contextlib
+import contextvars
+import errno
 import os
+import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
+
+from ohgesture.errors import InputFileError
+
+_NOT_REPLACED: contextvars.ContextVar[frozenset[Path]] = contextvars.ContextVar(
+    "ohgesture_not_replaced", default=frozenset()
+)
+
+
+def refuse_replacing(paths: Iterable[str | os.PathLike]) -> None:
+    """From now on (in this context), atomic writes to ``paths`` fail rather than replace a file there."""
+    _NOT_REPLACED.set(_NOT_REPLACED.get() | {_key(path) for path in paths})
 
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; on success it is renamed to ``path``, on error removed.
 
-    Raises ``OSError`` when the folder cannot be written (callers turn it into their own error).
+    Makes ``path``'s folder when missing. Raises ``OSError`` when the folder cannot be written (callers
+    turn it into their own error), and :class:`InputFileError` when ``path`` must not be replaced and
+    exists by then.
     """
     path = Path(path)
     directory = path.parent if str(path.parent) else Path(".")
+    directory.mkdir(parents=True, exist_ok=True)
     handle, temporary = tempfile.mkstemp(dir=directory, prefix=f".{path.name}.", suffix=path.suffix)
     os.close(handle)
-    os.chmod(temporary, 0o666 & ~_umask())  # mkstemp makes files private; outputs follow the umask
+    os.chmod(temporary, 0o666 & ~_umask())
     try:
         yield Path(temporary)
-        os.replace(temporary, path)
+        if _key(path) in _NOT_REPLACED.get():
+            _rename_no_replace(Path(temporary), path)
+        else:
+            os.replace(temporary, path)
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise
+
+
+@contextlib.contextmanager
+def atomic_directory(path: str | os.PathLike) -> Iterator[Path]:
+    """A temporary folder beside ``path`` that follows the umask, removed if the block fails.
+
+    The caller moves it into place (a folder cannot be renamed over a non-empty one in one step).
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"))
+    os.chmod(staging, 0o777 & ~_umask())
+    try:
+        yield staging
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+
+
+def _rename_no_replace(temporary: Path, path: Path) -> None:
+    """Give ``temporary`` the name ``path`` only if nothing has it: link (fails on an existing name)."""
+    try:
+        os.link(temporary, path)
+    except FileExistsError:
+        raise InputFileError(path, "was created by another program meanwhile; it is left as it is "
+                                   "(use --force to replace it)") from None
+    except OSError as error:
+        if error.errno not in (errno.EPERM, errno.EOPNOTSUPP, errno.ENOTSUP):
+            raise
+        _claim_then_replace(temporary, path)  # a file system without hard links
+        return
+    temporary.unlink()
+
+
+def _claim_then_replace(temporary: Path, path: Path) -> None:
+    """Claim the name with an exclusive create (fails on an existing name), then rename over the claim."""
+    try:
+        os.close(os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o666))
+    except FileExistsError:
+        raise InputFileError(path, "was created by another program meanwhile; it is left as it is "
+                                   "(use --force to replace it)") from None
+    os.replace(temporary, path)
+
+
+def _key(path: str | os.PathLike) -> Path:
+    return Path(os.path.abspath(path))
 
 
 def _umask() -> int:

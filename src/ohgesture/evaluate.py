@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from ohgesture.atomic import atomic_write_text
+from ohgesture.data.compatibility import checkpoint_cache_changes
 from ohgesture.data.normalize import normalize
 from ohgesture.data.windows import Cache
 from ohgesture.errors import OhgestureError
@@ -61,6 +62,10 @@ def evaluate(
     """Scores of the model and the baselines on ``split`` of the cache at ``data``."""
     pipe = GesturePipeline.from_pretrained(checkpoint)
     cache = Cache(data)
+    changes = checkpoint_cache_changes(pipe.record, cache.index, cache.folder)
+    if changes:
+        raise OhgestureError(f"{cache.folder}: not the kind of data {checkpoint} was trained on "
+                             f"({'; '.join(changes)})")
     takes = cache.takes(split)
     if not takes:
         raise OhgestureError(f"{cache.folder}: no takes in the {split} split")

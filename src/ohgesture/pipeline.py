@@ -18,6 +18,7 @@ full call, and the same seed gives the same motion bit for bit.
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -72,7 +73,12 @@ class GesturePipeline:
         self.record = record
         self.device = torch.device(device)
         self.model = _build(record).to(self.device).eval()
-        self.model.load_state_dict(checkpoint.weights)
+        try:
+            self.model.load_state_dict(checkpoint.weights)
+        except RuntimeError as error:  # the weights' names or shapes are not those the config builds
+            detail = str(error).strip().splitlines()[-1].strip()[:200]
+            problem = f"weights do not fit config.json ({detail})"
+            raise CheckpointError(checkpoint.directory, problem) from None
         self.statistics = {k: v.numpy() for k, v in checkpoint.normalizer.items()}
         self.full_skeleton = checkpoint.skeleton
         self.skeleton = subset_skeleton(self.full_skeleton, record["joints"])
@@ -193,6 +199,9 @@ class GesturePipeline:
 
     def _words(self, samples: np.ndarray, transcript, asr: bool) -> list[Word]:
         if not self.record["text"]:
+            if transcript is not None or asr:
+                warnings.warn("the checkpoint was trained without text: a transcript has no effect",
+                              stacklevel=3)
             return []
         if transcript is not None:
             return read_transcript(transcript, samples)
@@ -216,6 +225,12 @@ class GesturePipeline:
         edit_joints,
         reference,
     ) -> Request:
+        trained_steps = len(self.schedule.betas)
+        if not 1 <= steps <= trained_steps:
+            raise OhgestureError(f"steps must be between 1 and the {trained_steps} the model was trained "
+                                 f"with, not {steps}")
+        reads_emotion = hasattr(self.model, "classify")  # EMoG hears the emotion in the audio
+        _warn_ineffective(emotion, guidance, reference, edit_joints, reads_emotion=reads_emotion)
         emotion_id = -1 if emotion is None else self.labels.id(emotion)
         target = None if emotion_to is None else self.labels.id(emotion_to)
         if (target is None) != (mix is None):
@@ -230,6 +245,10 @@ class GesturePipeline:
             if reference is None:
                 raise OhgestureError("editing joints needs a reference motion to keep the rest from")
             reference_motion = _motion(reference)
+            if reference_motion.duration < (frames - 1) / self.fps:
+                name = "the reference" if isinstance(reference, Motion) else str(reference)
+                raise OhgestureError(f"{name}: the reference lasts {reference_motion.duration:.2f} s, "
+                                     f"less than the {frames / self.fps:.2f} s of speech")
             reference_features = _fit_frames(self.motion_features(reference_motion), frames)
             mask = np.zeros(self.skeleton.num_joints, dtype=bool)
             mask[resolve_joints(self.skeleton, edit_joints)] = True
@@ -417,6 +436,14 @@ def _build(record: dict):
     family = record["train_config"]["model"][record["model"]]
     section = from_dict(ModelSection, {"name": record["model"], record["model"]: family})
     return build_model(record["model"], section.family, **record["dims"])
+
+
+def _warn_ineffective(emotion, guidance: float, reference, edit_joints, *, reads_emotion: bool) -> None:
+    """One warning per option given that changes nothing, so a user does not believe it did."""
+    if reference is not None and edit_joints is None:
+        warnings.warn("a reference motion is only used with edit_joints: it has no effect", stacklevel=4)
+    if emotion is None and guidance != 1.0 and not reads_emotion:
+        warnings.warn("guidance without an emotion only strengthens the seed, not an emotion", stacklevel=4)
 
 
 def _motion(source) -> Motion:

@@ -75,6 +75,11 @@ class TrainConfig:
         if self.model.name == "emog" and self.data.clip_frames > self.model.emog.clip_frames:
             raise ConfigError(f"data.clip_frames ({self.data.clip_frames}) exceeds model.emog.clip_frames "
                               f"({self.model.emog.clip_frames}): the joint-aware Transformer is fixed")
+        for key in ("steps", "batch_size", "checkpoint_every", "log_every"):
+            if getattr(self.train, key) < 1:
+                raise ConfigError(f"train.{key} must be at least 1, not {getattr(self.train, key)}")
+        if not self.train.lr > 0:
+            raise ConfigError(f"train.lr must be more than 0, not {self.train.lr}")
         if self.train.micro_batch and self.train.batch_size % self.train.micro_batch:
             raise ConfigError(f"train.batch_size ({self.train.batch_size}) must be a multiple of "
                               f"train.micro_batch ({self.train.micro_batch})")

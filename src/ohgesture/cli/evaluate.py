@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ohgesture.cli.outputs import progress_bar, refuse_existing
+from ohgesture.cli.options import COUNT, FINITE, NATURAL
+from ohgesture.cli.outputs import claim_outputs, progress_bar
 from ohgesture.evaluate import evaluate, markdown, write_report
 
 
@@ -22,15 +23,15 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", type=Path, required=True, help="report.json (report.md is written beside)")
     parser.add_argument("--fgd-encoder", type=Path, help="checkpoint from `ohgesture train-fgd`")
     parser.add_argument("--emotion-probe", type=Path, help="checkpoint from `ohgesture train-emotion-probe`")
-    parser.add_argument("--steps", type=int, default=25, help="DDIM steps")
-    parser.add_argument("--guidance", type=float, default=1.0)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--steps", type=COUNT, default=25, help="DDIM steps")
+    parser.add_argument("--guidance", type=FINITE, default=1.0)
+    parser.add_argument("--seed", type=NATURAL, default=0)
     parser.add_argument("--force", action="store_true", help="replace an existing report")
     parser.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    refuse_existing(args.out, args.force)
+    claim_outputs({"--out": args.out, "--out (its .md table)": args.out.with_suffix(".md")}, args.force)
     with progress_bar("evaluate", "take") as progress:
         report = evaluate(args.checkpoint, args.data, args.split, fgd_encoder=args.fgd_encoder,
                           emotion_probe=args.emotion_probe, steps=args.steps, guidance=args.guidance,

@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from ohgesture.atomic import atomic_path
-from ohgesture.cli.outputs import progress_bar, refuse_existing
+from ohgesture.cli.options import COUNT, FINITE, FRACTION, NATURAL
+from ohgesture.cli.outputs import claim_outputs, progress_bar
 from ohgesture.motion import write_bvh
 from ohgesture.pipeline import GesturePipeline
 
@@ -25,15 +26,15 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     text.add_argument("--asr", action="store_true", help="transcribe the speech offline (Whisper tiny.en)")
     parser.add_argument("--emotion", help="emotion name (EMoG: default read from the audio)")
     parser.add_argument("--emotion-to", help="second emotion to interpolate towards")
-    parser.add_argument("--mix", type=float, help="1 = --emotion, 0 = --emotion-to")
-    parser.add_argument("--guidance", type=float, default=1.0, help="classifier-free guidance gamma")
+    parser.add_argument("--mix", type=FRACTION, help="1 = --emotion, 0 = --emotion-to")
+    parser.add_argument("--guidance", type=FINITE, default=1.0, help="classifier-free guidance gamma")
     parser.add_argument("--sampler", choices=["ddim", "ddpm"], default="ddim")
-    parser.add_argument("--steps", type=int, default=25, help="sampling steps (DDPM: 1000 = full chain)")
+    parser.add_argument("--steps", type=COUNT, default=25, help="sampling steps (DDPM: 1000 = full chain)")
     parser.add_argument("--seed-bvh", type=Path, help="BVH whose last frames lead into the gestures")
     parser.add_argument("--edit-joints", help="joints or groups to regenerate (left_hand, right_hand, "
                                               "hands, arms, or joint names), comma-separated")
     parser.add_argument("--reference", type=Path, help="BVH to edit: the other joints are kept")
-    parser.add_argument("--seed", type=int, default=0, help="random seed (same seed, same motion)")
+    parser.add_argument("--seed", type=NATURAL, default=0, help="random seed (same seed, same motion)")
     parser.add_argument("--out", type=Path, required=True, help="output BVH")
     parser.add_argument("--npz", type=Path, help="also write features and joint positions as NPZ")
     parser.add_argument("--video", type=Path, help="also render an MP4 with the speech")
@@ -42,9 +43,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    for path in (args.out, args.npz, args.video):
-        if path is not None:
-            refuse_existing(path, args.force)
+    claim_outputs({"--out": args.out, "--npz": args.npz, "--video": args.video}, args.force,
+                  inputs={"--audio": args.audio, "--transcript": args.transcript, "--seed-bvh": args.seed_bvh,
+                          "--reference": args.reference})
     pipe = GesturePipeline.from_pretrained(args.checkpoint)
     edit = None if args.edit_joints is None else [name.strip() for name in args.edit_joints.split(",")]
     with progress_bar("generate", "clip") as progress:

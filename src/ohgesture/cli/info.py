@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from ohgesture.checkpoint import load_checkpoint
+from ohgesture.checkpoint import GESTURE_MODEL, load_checkpoint
 from ohgesture.errors import InputFileError
 from ohgesture.features.audio import audio_summary
 from ohgesture.motion import read_bvh
@@ -73,8 +73,11 @@ def folder_summary(path: Path) -> dict[str, object]:
                 "labels": ", ".join(index["labels"]["names"])}
     checkpoint = load_checkpoint(path)
     config = checkpoint.config
-    if config.get("format") != "ohgesture-gesture-model":
+    if config.get("format") != GESTURE_MODEL:
         return {"checkpoint": str(path), "contents": ", ".join(sorted(config))}
+    from ohgesture.pipeline import GesturePipeline
+
+    GesturePipeline(path)  # the checks generation runs too: the weights fit the config
     parameters = sum(tensor.numel() for tensor in checkpoint.weights.values())
     state = checkpoint.trainer_state()
     return {"checkpoint": str(path), "model": config["model"], "parameters": f"{parameters:,}",

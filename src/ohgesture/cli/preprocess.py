@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ohgesture.cli.outputs import progress_bar
+from ohgesture.cli.options import COUNT, NATURAL, POSITIVE
+from ohgesture.cli.outputs import claim_outputs, progress_bar
 from ohgesture.data.datasets import CORPORA
 from ohgesture.data.preprocess import PreprocessSettings, preprocess, with_fps
 from ohgesture.motion import Representation
@@ -20,7 +21,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--dataset", choices=CORPORA, required=True)
     parser.add_argument("--root", type=Path, required=True, help="the corpus folder")
     parser.add_argument("--out", type=Path, required=True, help="the cache folder to write")
-    parser.add_argument("--fps", type=float, help="motion frame rate (default: beat/beat2/bandai 15, "
+    parser.add_argument("--fps", type=POSITIVE, help="motion frame rate (default: beat/beat2/bandai 15, "
                                                   "zeggs/folder 20)")
     parser.add_argument("--rotation", choices=["6d", "quat", "axis_angle"], default="6d")
     parser.add_argument("--positions", action="store_true", help="add root-relative joint positions")
@@ -29,14 +30,16 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--speech-encoder", default="whisper",
                         help="whisper (shipped), wav2vec2, wavlm, hubert, or none")
     parser.add_argument("--speech-encoder-path", help="local model folder for wav2vec2/wavlm/hubert")
-    parser.add_argument("--layer", type=int, help="hidden layer of the speech encoder (default last)")
+    parser.add_argument("--layer", type=NATURAL, help="hidden layer of the speech encoder (default last)")
     parser.add_argument("--no-acoustic", action="store_true", help="leave out mel/MFCC/prosody/onsets")
     parser.add_argument("--no-text", action="store_true", help="leave out transcript features")
     parser.add_argument("--mirror", action="store_true", help="add mirrored train takes (ZEGGS)")
     parser.add_argument("--speakers", help="BEAT speaker ids, comma-separated (e.g. 2,4,6,8)")
     parser.add_argument("--upper-body", action="store_true", help="ZEGGS/BEAT2: upper-body joints only")
     parser.add_argument("--split-file", type=Path, help="BEAT: CSV name,split overriding the split rule")
-    parser.add_argument("--workers", type=int, default=1, help="parallel worker processes")
+    parser.add_argument("--workers", type=COUNT, default=1, help="parallel worker processes")
+    parser.add_argument("--force", action="store_true",
+                        help="rebuild a cache that was made with other settings (runs on it cannot resume)")
     parser.set_defaults(run=run)
 
 
@@ -60,8 +63,10 @@ def run(args: argparse.Namespace) -> int:
         representation=representation, acoustic=not args.no_acoustic, speech_encoder=encoder,
         speech_encoder_path=args.speech_encoder_path, speech_encoder_layer=args.layer,
         text=not args.no_text, mirror=args.mirror), args.dataset, args.fps)
+    claim_outputs({}, args.force, folders={"--out": args.out})
     with progress_bar(f"preprocess {args.dataset}", "take") as progress:
         index = preprocess(args.dataset, args.root, args.out, settings, workers=args.workers,
+                           force=args.force,
                            progress=progress, **corpus_options(args))
     splits = {}
     for take in index["takes"]:

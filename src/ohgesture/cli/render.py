@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ohgesture.cli.outputs import refuse_existing
+from ohgesture.cli.outputs import claim_outputs
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -27,7 +27,7 @@ def run(args: argparse.Namespace) -> int:
     from ohgesture.motion import read_bvh
     from ohgesture.render import render_video
 
-    refuse_existing(args.out, args.force)
+    claim_outputs({"--out": args.out}, args.force, inputs={"MOTION.bvh": args.motion, "--audio": args.audio})
     motion = read_bvh(args.motion)
     render_video(motion, args.out, audio=args.audio, caption=args.caption, progress=True)
     print(f"{motion.num_frames} frames ({motion.duration:.2f} s) -> {args.out}")

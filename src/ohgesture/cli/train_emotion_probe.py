@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ohgesture.cli.outputs import refuse_existing
+from ohgesture.cli.options import COUNT
+from ohgesture.cli.outputs import claim_new_folder
 from ohgesture.data.windows import Cache, motion_windows
 from ohgesture.errors import OhgestureError
 from ohgesture.metrics import evaluate_probe, train_emotion_probe
@@ -20,14 +21,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                     "its accuracy and confusion matrix on the held-out splits.")
     parser.add_argument("--data", type=Path, required=True, help="feature cache (ohgesture preprocess)")
     parser.add_argument("--out", type=Path, required=True, help="checkpoint directory to write")
-    parser.add_argument("--window", type=int, default=34, help="window length in frames (default 34)")
-    parser.add_argument("--stride", type=int, default=10, help="window stride in frames (default 10)")
+    parser.add_argument("--window", type=COUNT, default=34, help="window length in frames (default 34)")
+    parser.add_argument("--stride", type=COUNT, default=10, help="window stride in frames (default 10)")
     parser.add_argument("--force", action="store_true", help="replace an existing checkpoint")
     parser.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    refuse_existing(args.out, args.force)
+    claim_new_folder(args.out, args.force)
     cache = Cache(args.data)
     names = cache.label_names()
     windows, labels = motion_windows(cache, "train", args.window, args.stride)

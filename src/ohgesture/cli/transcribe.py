@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ohgesture.cli.outputs import claim_outputs
 from ohgesture.errors import ConfigError
 
 OUTPUT_SUFFIXES = (".json", ".textgrid")
@@ -34,8 +35,7 @@ def run(args: argparse.Namespace) -> int:
     suffix = out.suffix.lower()
     if suffix not in OUTPUT_SUFFIXES:
         raise ConfigError(f"--out {out}: the suffix must be .json or .TextGrid")
-    if out.exists() and not args.force:
-        raise ConfigError(f"--out {out} already exists (pass --force to overwrite it)")
+    claim_outputs({"--out": out}, args.force, inputs={"WAV": args.audio})
     audio = load_audio(args.audio, sr=SAMPLE_RATE)
     words = transcribe(audio, progress=True)
     if suffix == ".json":

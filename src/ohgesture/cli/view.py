@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ohgesture.cli.outputs import refuse_existing
+from ohgesture.cli.outputs import claim_outputs
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -27,7 +27,7 @@ def run(args: argparse.Namespace) -> int:
     from ohgesture.motion import read_bvh
     from ohgesture.render import build_viewer
 
-    refuse_existing(args.out, args.force)
+    claim_outputs({"--out": args.out}, args.force, inputs={"MOTION.bvh": args.motion, "--audio": args.audio})
     motion = read_bvh(args.motion)
     build_viewer(motion, args.out, audio=args.audio, title=args.title or args.motion.name)
     size = args.out.stat().st_size / 1e6

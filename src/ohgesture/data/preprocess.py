@@ -9,9 +9,12 @@ Cache layout::
       normalizer.safetensors  mean / std of motion and audio features, from the train split only
       takes/NAME.safetensors  motion (T, J, C), acoustic (T, Da), speech (T, Ds), text (T, Dt), semantic (T,)
 
-Every take file is written atomically and carries the fingerprint of the settings that made it, so a
-re-run skips finished takes and an interrupted run resumes. A take that fails (corrupt file, missing
-audio) is listed in ``index.json`` under ``skipped`` with the reason, never silently lost.
+Every take file is written atomically and carries the fingerprint of the settings that made it and the
+content hash of its input files (motion, audio, transcript, semantic scores), so a re-run skips finished
+takes, redoes a take whose files changed, and an interrupted run resumes. A take that fails (corrupt
+file, missing audio, motion and audio of clearly different lengths) is listed in ``index.json`` under
+``skipped`` with the reason, never silently lost. A cache made with other settings is not rebuilt in
+place unless asked (``force``): runs trained on it could no longer resume.
 """
 
 from __future__ import annotations
@@ -31,10 +34,17 @@ from safetensors.numpy import save_file
 
 from ohgesture.atomic import atomic_path, atomic_write_text
 from ohgesture.checkpoint import rest_pose
+from ohgesture.data.compatibility import setting_changes
 from ohgesture.data.datasets import Corpus, Take, discover, load_motion
 from ohgesture.data.normalize import compute_statistics, save_statistics
-from ohgesture.errors import OhgestureError
-from ohgesture.features.audio import AcousticSettings, acoustic_features, load_audio, motion_frame_count
+from ohgesture.errors import InputFileError, OhgestureError
+from ohgesture.features.audio import (
+    SAMPLE_RATE,
+    AcousticSettings,
+    acoustic_features,
+    load_audio,
+    motion_frame_count,
+)
 from ohgesture.features.text import read_transcript, text_features
 from ohgesture.motion import Representation, encode, mirror_motion, resample, subset_motion, write_bvh
 from ohgesture.motion.mirror import mirror_pairs
@@ -44,6 +54,9 @@ TAKES = "takes"
 CACHE_VERSION = 1
 DEFAULT_FPS = {"beat": 15.0, "zeggs": 20.0, "beat2": 15.0, "bandai": 15.0, "folder": 20.0}
 MIRROR_SUFFIX = "~mirror"
+MAX_LENGTH_MISMATCH_S = 3.0
+"""Motion and audio of one take may differ by this much (recordings stop at slightly different times);
+more means the files do not belong together."""
 
 
 @dataclass(frozen=True)
@@ -82,11 +95,16 @@ class TakeResult:
 
 
 def preprocess(dataset: str, root: str | Path, out: str | Path, settings: PreprocessSettings,
-               workers: int = 1, progress: Callable[[int, int], None] | None = None,
+               workers: int = 1, progress: Callable[[int, int], None] | None = None, force: bool = False,
                **options) -> dict[str, Any]:
-    """Build (or complete) the cache of ``dataset`` at ``root`` in ``out``; return the index."""
-    corpus = discover(dataset, root, **options)
+    """Build (or complete) the cache of ``dataset`` at ``root`` in ``out``; return the index.
+
+    An existing cache made from another dataset or with other settings is refused unless ``force``.
+    """
     out = Path(out)
+    if not force:
+        _refuse_other_settings(out, dataset, settings)
+    corpus = discover(dataset, root, **options)
     (out / TAKES).mkdir(parents=True, exist_ok=True)
     jobs = _jobs(corpus, settings)
     if not jobs:
@@ -100,6 +118,22 @@ def preprocess(dataset: str, root: str | Path, out: str | Path, settings: Prepro
     save_statistics(compute_statistics(train_files), out)
     atomic_write_text(out / INDEX, json.dumps(index, indent=1))
     return index
+
+
+def _refuse_other_settings(out: Path, dataset: str, settings: PreprocessSettings) -> None:
+    """Raise when ``out`` holds a cache whose dataset or settings differ, naming each difference."""
+    if not (out / INDEX).is_file():
+        return
+    try:
+        index = json.loads((out / INDEX).read_text(encoding="utf-8"))
+        before = {"dataset": index["dataset"], **index["settings"]}
+    except (OSError, ValueError, KeyError, TypeError):
+        raise InputFileError(out / INDEX, "is not a readable cache index (use --force to rebuild the cache)"
+                             ) from None
+    changed = setting_changes(before, {"dataset": dataset, **settings.to_dict()})
+    if changed:
+        raise InputFileError(out, f"holds a cache made with other settings ({', '.join(changed)}); "
+                                  "use --force to rebuild it (runs trained on it cannot resume then)")
 
 
 def _jobs(corpus: Corpus, settings: PreprocessSettings) -> list[tuple[Take, bool]]:
@@ -140,16 +174,30 @@ def process_take(take: Take, mirrored: bool, joints: tuple[str, ...] | None, set
     name = take.name + (MIRROR_SUFFIX if mirrored else "")
     relative = f"{TAKES}/{name}.safetensors"
     path = out / relative
-    finished = _finished_frames(path, settings.fingerprint())
-    if finished is not None:
-        return TakeResult(take, name, relative, finished)
     try:
+        fingerprint = take_fingerprint(take, settings)
+        finished = _finished_frames(path, fingerprint)
+        if finished is not None:
+            return TakeResult(take, name, relative, finished)
         arrays = take_features(take, mirrored, joints, settings)
     except Exception as error:  # any failure of a take's files skips that take, with the reason
         return TakeResult(take, name, reason=f"{type(error).__name__}: {error}")
     with atomic_path(path) as temporary:
-        save_file(arrays, temporary, metadata={"fingerprint": settings.fingerprint(), "take": take.name})
+        save_file(arrays, temporary, metadata={"fingerprint": fingerprint, "take": take.name})
     return TakeResult(take, name, relative, int(arrays["motion"].shape[0]))
+
+
+def take_fingerprint(take: Take, settings: PreprocessSettings) -> str:
+    """The settings' fingerprint and the SHA-256 of every input file's bytes: any change redoes the take."""
+    digest = hashlib.sha256(settings.fingerprint().encode())
+    for source in (take.motion, take.audio, take.transcript, take.semantic):
+        digest.update(b"\0" if source is None else _file_digest(source))
+    return digest.hexdigest()[:32]
+
+
+def _file_digest(path: Path) -> bytes:
+    with path.open("rb") as file:
+        return hashlib.file_digest(file, "sha256").digest()
 
 
 def _finished_frames(path: Path, fingerprint: str) -> int | None:
@@ -177,6 +225,7 @@ def take_features(take: Take, mirrored: bool, joints: tuple[str, ...] | None,
     audio = load_audio(take.audio) if take.audio is not None else None
     frames = motion.num_frames
     if audio is not None:
+        _check_lengths(take, motion.duration, len(audio) / SAMPLE_RATE)
         frames = min(frames, motion_frame_count(len(audio), settings.fps))
     if frames < 1:
         raise OhgestureError(f"{take.motion}: no frames left after aligning motion and audio")
@@ -188,6 +237,12 @@ def take_features(take: Take, mirrored: bool, joints: tuple[str, ...] | None,
             arrays["text"] = text_features(words, settings.fps, frames)
     arrays["semantic"] = semantic_scores(take.semantic, settings.fps, frames)
     return {name: np.ascontiguousarray(value, dtype=np.float32) for name, value in arrays.items()}
+
+
+def _check_lengths(take: Take, motion_seconds: float, audio_seconds: float) -> None:
+    if abs(motion_seconds - audio_seconds) > MAX_LENGTH_MISMATCH_S:
+        raise OhgestureError(f"{take.motion}: the motion lasts {motion_seconds:.1f} s but {take.audio} "
+                             f"{audio_seconds:.1f} s: they do not seem to be one recording")
 
 
 def _speech_arrays(audio: np.ndarray, frames: int, settings: PreprocessSettings) -> dict[str, np.ndarray]:

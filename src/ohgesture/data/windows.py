@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -100,6 +101,11 @@ class WindowDataset(Dataset):
         self.epoch = 0
         self.takes = self.cache.takes(split)
         self.windows = self._cut(self.takes)  # (W, 2): take position, first frame of the clip
+        short = [take["name"] for take in self.takes if take["frames"] < self.settings.clip_frames]
+        if short and len(self.windows):
+            warnings.warn(f"{len(short)} take(s) of the {split} split are shorter than one clip "
+                          f"({self.settings.clip_frames} frames) and left out: {', '.join(short)}",
+                          stacklevel=2)
         if not len(self.windows):
             raise OhgestureError(f"{self.cache.folder}: the {split} split has no take of "
                                  f"{self.settings.clip_frames} frames or more")

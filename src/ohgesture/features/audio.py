@@ -26,6 +26,8 @@ from ohgesture.features.cache import FeatureCache
 SAMPLE_RATE = 16000
 TARGET_RMS_DBFS = -20.0
 MAX_PEAK_DBFS = -1.0
+MIN_SECONDS = 0.1
+"""Shorter audio holds no syllable to gesture to, and is shorter than one analysis frame (64 ms)."""
 # Streaming writers leave the RIFF data size at 0 or all ones: the length is then "until end of file".
 _UNKNOWN_DATA_SIZES = (0, 0xFFFFFFFF)
 
@@ -104,7 +106,8 @@ def load_audio(path: str | Path, sr: int = SAMPLE_RATE, normalize: bool = False)
 
     Channels are averaged; other rates are resampled with soxr (high quality). With ``normalize`` the
     loudness is set by :func:`normalize_loudness` (-20 dBFS RMS, peak at most -1 dBFS).
-    Raises :class:`AudioError` for a missing, non-audio, empty or truncated file.
+    Raises :class:`AudioError` for a missing, non-audio, empty, truncated or too short file, and for
+    one with NaN or infinite samples (float WAV can hold them; every feature would be NaN).
     """
     info = _checked_info(path)
     try:
@@ -113,6 +116,12 @@ def load_audio(path: str | Path, sr: int = SAMPLE_RATE, normalize: bool = False)
         raise AudioError(path, f"cannot decode ({error.error_string})") from error
     if len(samples) < info.frames:
         raise AudioError(path, f"truncated: the header declares {info.frames} frames, {len(samples)} decode")
+    if not np.isfinite(samples).all():
+        bad = int(np.flatnonzero(~np.isfinite(samples).all(axis=1))[0])
+        raise AudioError(path, f"sample {bad} (at {bad / rate:.3f} s) is NaN or infinite")
+    if len(samples) < MIN_SECONDS * rate:
+        raise AudioError(path, f"lasts {len(samples) / rate:.4f} s ({len(samples)} samples): "
+                               f"speech needs at least {MIN_SECONDS:g} s")
     mono = samples.mean(axis=1)  # (N,)
     if rate != sr:
         mono = soxr.resample(mono, rate, sr, quality="HQ")

@@ -11,13 +11,14 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 import warnings
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from ohgesture.atomic import atomic_path
 
 CACHE_ENV = "OHGESTURE_CACHE"
 
@@ -81,14 +82,8 @@ class FeatureCache:
     def save(self, key: str, array: np.ndarray) -> Path:
         """Write ``array`` atomically under ``key`` and return its path."""
         target = self.path(key)
-        target.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=target.parent, suffix=".tmp", delete=False) as tmp:
-            try:
-                np.save(tmp, array, allow_pickle=False)
-            except BaseException:
-                Path(tmp.name).unlink(missing_ok=True)
-                raise
-        os.replace(tmp.name, target)
+        with atomic_path(target) as temporary, open(temporary, "wb") as file:
+            np.save(file, array, allow_pickle=False)
         return target
 
     def fetch(

@@ -12,8 +12,6 @@ from __future__ import annotations
 import functools
 import json
 import math
-import os
-import tempfile
 import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -21,11 +19,14 @@ from pathlib import Path
 
 import numpy as np
 
+from ohgesture.atomic import atomic_path
 from ohgesture.errors import ConfigError, TranscriptError
 from ohgesture.features.cache import FeatureCache, directory_fingerprint
 
 SILENCE_LABELS = frozenset({"", "sil", "<sil>", "sp", "<sp>"})
 CLIP_TOLERANCE_S = 1e-3
+MAX_TIME_S = 24 * 3600.0
+"""No recording lasts a day: a time beyond it is a damaged file (or milliseconds read as seconds)."""
 SAMPLE_RATE = 16000
 
 
@@ -55,7 +56,7 @@ def read_transcript(path: str | Path, audio: str | Path | np.ndarray | None = No
     samples = _load_samples(audio)
     if _is_textgrid(path, content):
         words = _checked_words(path, _textgrid_words(path))
-    elif content.lstrip().startswith("{"):
+    elif content.lstrip().startswith(("{", "[")) or path.suffix.lower() == ".json":
         words = _checked_words(path, _json_words(path, content))
     elif path.suffix.lower() == ".tsv" or _looks_like_tsv(content):
         words = _checked_words(path, _tsv_words(path, content))
@@ -135,7 +136,11 @@ def _textgrid_words(path: Path) -> list[RawWord]:
         grid = textgrid.openTextgrid(str(path), includeEmptyIntervals=False)
     except (PraatioException, IndexError, ValueError, KeyError) as error:
         raise TranscriptError(path, f"not a valid TextGrid ({error or type(error).__name__})") from None
+    if not math.isfinite(grid.maxTimestamp) or grid.maxTimestamp > MAX_TIME_S:
+        raise TranscriptError(path, f"TextGrid ends at {grid.maxTimestamp:g} s: no recording is that long")
     tier = _word_tier(path, grid)
+    if not tier.entries:
+        raise TranscriptError(path, f"TextGrid tier {tier.name!r} has no words")
     return [(entry.label, entry.start, entry.end, None) for entry in tier.entries]
 
 
@@ -159,7 +164,8 @@ def _json_words(path: Path, content: str) -> list[RawWord]:
         raise TranscriptError(path, f"not valid JSON ({error.msg})", line=error.lineno) from None
     entries = document.get("words") if isinstance(document, dict) else None
     if not isinstance(entries, list):
-        raise TranscriptError(path, 'JSON transcript needs a "words" list')
+        found = "an object without one" if isinstance(document, dict) else f"a {type(document).__name__}"
+        raise TranscriptError(path, f'JSON transcript needs a "words" list, found {found}')
     return [
         _json_word(path, number, entry)
         for number, entry in enumerate(entries, start=1)
@@ -180,9 +186,10 @@ def _json_word(path: Path, number: int, entry: object) -> RawWord:
 
 
 def _looks_like_tsv(content: str) -> bool:
-    """True when one of the first two non-empty lines reads as ``start end word``."""
+    """True when one of the first two non-empty lines reads as ``start end word`` (decimal commas too,
+    so that they are reported rather than read as plain text)."""
     lines = [line for line in content.splitlines() if line.strip()][:2]
-    return any(_tsv_row(line) is not None for line in lines)
+    return any(_tsv_row(line.replace(",", ".")) is not None for line in lines)
 
 
 def _tsv_row(line: str) -> tuple[float, float, str] | None:
@@ -201,10 +208,14 @@ def _tsv_words(path: Path, content: str) -> list[RawWord]:
     words: list[RawWord] = []
     for index, (number, line) in enumerate(_numbered_lines(content)):
         row = _tsv_row(line)
+        if row is None and _tsv_row(line.replace(",", ".")) is not None:
+            raise TranscriptError(path, "times have a decimal comma; write a point (0.5)", line=number)
         if row is None and index == 0:
             continue
         if row is None:
             raise TranscriptError(path, "expected 'start end word'", line=number)
+        if not row[2]:
+            raise TranscriptError(path, "row has times but no word (a pause is 'sil')", line=number)
         words.append((row[2], row[0], row[1], number))
     return words
 
@@ -230,6 +241,8 @@ def _checked_words(path: Path, raw: list[RawWord]) -> list[Word]:
             raise TranscriptError(path, f'"{text}" starts at a negative time ({start})', line=line)
         if end < start:
             raise TranscriptError(path, f'"{text}" ends ({end}) before it starts ({start})', line=line)
+        if end > MAX_TIME_S:
+            raise TranscriptError(path, f'"{text}" ends at {end:g} s: no recording is that long', line=line)
     words = [Word(text.strip(), start, end) for text, start, end, _ in raw if not is_silence(text)]
     return sorted(words, key=lambda word: (word.start, word.end))
 
@@ -241,15 +254,8 @@ def is_silence(label: str) -> bool:
 
 def _write_atomically(path: Path, write: Callable[[Path], object]) -> None:
     """Write through a temporary file beside ``path`` and rename it, so readers never see half a file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    descriptor, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(descriptor)
-    temporary = Path(name)
-    try:
+    with atomic_path(path) as temporary:
         write(temporary)
-        os.replace(temporary, path)
-    finally:
-        temporary.unlink(missing_ok=True)
 
 
 # Per-frame text features.

@@ -27,6 +27,12 @@ from ohgesture.motion.rotations import euler_to_quat, quat_to_euler
 from ohgesture.motion.skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, Skeleton
 
 VALID_CHANNELS = frozenset(POSITION_CHANNELS + ROTATION_CHANNELS)
+FRAME_TIME_RANGE = (1e-4, 1.0)
+"""Seconds per frame a recording can have (1 to 10 000 fps); anything else is a damaged header."""
+MAX_ABS_VALUE = 1e6
+"""No offset or channel value of a real motion comes near this (10 km in centimetres, 2 778 turns)."""
+_BOMS = ((b"\xef\xbb\xbf", "utf-8-sig"), (b"\xff\xfe\x00\x00", "utf-32"), (b"\x00\x00\xfe\xff", "utf-32"),
+         (b"\xff\xfe", "utf-16"), (b"\xfe\xff", "utf-16"))
 
 
 @dataclass
@@ -41,19 +47,42 @@ class _Hierarchy:
 def read_bvh(path: str | os.PathLike) -> Motion:
     """Read a BVH file into a :class:`Motion` (local quaternions, root trajectory, animated offsets).
 
-    Raises :class:`~ohgesture.errors.BVHError` naming the file and line for a malformed file.
+    Raises :class:`~ohgesture.errors.BVHError` naming the file and line for a malformed file: also for
+    joints named twice, a frame time outside :data:`FRAME_TIME_RANGE`, values beyond
+    :data:`MAX_ABS_VALUE` and text that is neither UTF-8 nor marked (BOM) as UTF-16/32.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8", errors="replace")
-    except OSError as error:
-        raise BVHError(path, f"cannot read the file ({error.strerror or error})") from None
-    lines = text.splitlines()
+    lines = _read_text(path).splitlines()
     hierarchy, motion_line = _parse_hierarchy(lines, path)
+    _refuse_repeated_names(hierarchy.names, path)
     skeleton = Skeleton(hierarchy.names, np.array(hierarchy.parents), np.array(hierarchy.offsets),
                         hierarchy.channels, hierarchy.end_sites)
     fps, values = _parse_motion(lines, motion_line, path, sum(len(c) for c in hierarchy.channels))
     return _motion_from_channels(skeleton, values, fps)
+
+
+def _read_text(path: Path) -> str:
+    """The file's text: UTF-8, or the encoding its byte-order mark declares. Never a lossy decode, which
+    would silently change joint names."""
+    try:
+        data = path.read_bytes()
+    except OSError as error:
+        raise BVHError(path, f"cannot read the file ({error.strerror or error})") from None
+    encoding = next((name for mark, name in _BOMS if data.startswith(mark)), "utf-8")
+    try:
+        return data.decode(encoding)
+    except UnicodeDecodeError as error:
+        line = data[: error.start].count(b"\n") + 1
+        raise BVHError(path, f"is not {encoding.upper()} text (byte {data[error.start]:#04x}); "
+                             "save it as UTF-8", line) from None
+
+
+def _refuse_repeated_names(names: list[str], path: Path) -> None:
+    seen: set[str] = set()
+    for name in names:
+        if name in seen:
+            raise BVHError(path, f"joint name {name!r} is used twice; joints are told apart by name")
+        seen.add(name)
 
 
 def _parse_hierarchy(lines: list[str], path: Path) -> tuple[_Hierarchy, int]:
@@ -122,9 +151,12 @@ def _floats(words: list[str], count: int, path: Path, number: int, what: str) ->
     if len(words) != count:
         raise BVHError(path, f"{what} needs {count} numbers, found {len(words)}", number)
     try:
-        return [float(w) for w in words]
+        values = [float(w) for w in words]
     except ValueError:
         raise BVHError(path, f"{what} has a value that is not a number: {' '.join(words)}", number) from None
+    if not all(abs(v) <= MAX_ABS_VALUE for v in values):
+        raise BVHError(path, f"{what} has a value that is not finite or beyond {MAX_ABS_VALUE:g}", number)
+    return values
 
 
 def _channels(words: list[str], path: Path, number: int) -> tuple[str, ...]:
@@ -164,6 +196,9 @@ def _parse_motion(lines: list[str], start: int, path: Path, num_channels: int) -
         raise BVHError(path, "has zero frames", frames_at + 1)
     if not frame_time > 0:
         raise BVHError(path, f"frame time must be positive, not {frame_time}", time_at + 1)
+    if not FRAME_TIME_RANGE[0] <= frame_time <= FRAME_TIME_RANGE[1]:
+        raise BVHError(path, f"frame time {frame_time:g} s is not a recording's (between "
+                             f"{FRAME_TIME_RANGE[0]:g} and {FRAME_TIME_RANGE[1]:g} s per frame)", time_at + 1)
     rows = [(i, line) for i in range(time_at + 1, len(lines)) if (line := lines[i]).strip()]
     if len(rows) < num_frames:
         last = rows[-1][0] + 1 if rows else time_at + 1
@@ -176,6 +211,9 @@ def _parse_motion(lines: list[str], start: int, path: Path, num_channels: int) -
     if not np.all(np.isfinite(values)):
         bad = int(np.flatnonzero(~np.all(np.isfinite(values), axis=1))[0])
         raise BVHError(path, "frame has a value that is not finite", rows[bad][0] + 1)
+    if np.abs(values).max(initial=0.0) > MAX_ABS_VALUE:
+        bad = int(np.flatnonzero(np.abs(values).max(axis=1) > MAX_ABS_VALUE)[0])
+        raise BVHError(path, f"frame has a value beyond {MAX_ABS_VALUE:g}, not a motion", rows[bad][0] + 1)
     return _fps_from_frame_time(frame_time), values
 
 
