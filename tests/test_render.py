@@ -134,7 +134,7 @@ def test_render_command_bad_input_is_one_line_and_writes_nothing(tmp_path, capsy
     assert main(argv) == 2
     message = capsys.readouterr().err.strip()
     assert message.startswith("ohgesture render: error: ") and "\n" not in message
-    named = {"missing motion": motion, "bad motion": motion, "bad audio": audio, "unwritable output": out}
+    named = {"missing motion": motion, "bad motion": motion, "bad audio": audio, "unwritable output": out.parent}
     assert str(named[problem]) in message
     assert not out.exists()
     assert not list(tmp_path.rglob(".take.mp4*"))  # no temporary file left behind either

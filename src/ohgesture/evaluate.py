@@ -3,8 +3,10 @@ the baselines (ground truth, mean pose, a random real clip, noise) scored by the
 
 Metrics (definitions in :mod:`ohgesture.metrics`): FGD in raw feature space, and in the latent space of
 a trained FGD encoder when one is given; BeatAlign (BEAT's definition, sigma 0.3 s, at the true sample
-rate) and the speed-onset correlation; SRGR on Euler angles weighted by the semantic scores; L1
-diversity; and, with an emotion probe, how often the requested emotion is recognised.
+rate) and the speed-onset correlation; the GENEA smoothness measures (mean acceleration and jerk of
+joint positions at the checkpoint's frame rate, and their ratios to the ground truth's); SRGR on Euler
+angles weighted by the semantic scores; L1 diversity; and, with an emotion probe, how often the
+requested emotion is recognised.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from ohgesture.atomic import atomic_write_text
+from ohgesture.data.compatibility import checkpoint_cache_changes
 from ohgesture.data.normalize import normalize
 from ohgesture.data.windows import Cache
 from ohgesture.errors import OhgestureError
@@ -33,6 +36,7 @@ from ohgesture.metrics import (
     load_motion_encoder,
     motion_beats,
     raw_fgd,
+    smoothness_scores,
     speed_onset_correlation,
     srgr,
     windows_of,
@@ -61,6 +65,10 @@ def evaluate(
     """Scores of the model and the baselines on ``split`` of the cache at ``data``."""
     pipe = GesturePipeline.from_pretrained(checkpoint)
     cache = Cache(data)
+    changes = checkpoint_cache_changes(pipe.record, cache.index, cache.folder)
+    if changes:
+        raise OhgestureError(f"{cache.folder}: not the kind of data {checkpoint} was trained on "
+                             f"({'; '.join(changes)})")
     takes = cache.takes(split)
     if not takes:
         raise OhgestureError(f"{cache.folder}: no takes in the {split} split")
@@ -131,6 +139,7 @@ def score(
     result = {
         "fgd_raw": raw_fgd(np.concatenate(real_flat), np.concatenate(flat)),
         "l1_diversity": l1_diversity(positions),
+        **smoothness_scores(positions, [m.global_positions() for m in real_motions], pipe.fps),
     }
     if encoder is not None:
         window = encoder.config()["window"]
