@@ -134,7 +134,8 @@ def test_render_command_bad_input_is_one_line_and_writes_nothing(tmp_path, capsy
     assert main(argv) == 2
     message = capsys.readouterr().err.strip()
     assert message.startswith("ohgesture render: error: ") and "\n" not in message
-    named = {"missing motion": motion, "bad motion": motion, "bad audio": audio, "unwritable output": out.parent}
+    named = {"missing motion": motion, "bad motion": motion, "bad audio": audio,
+             "unwritable output": out.parent}
     assert str(named[problem]) in message
     assert not out.exists()
     assert not list(tmp_path.rglob(".take.mp4*"))  # no temporary file left behind either
@@ -175,3 +176,12 @@ def test_camera_basis_is_a_rotation_that_looks_at_the_front_from_the_left():
     back = basis[2]  # from the subject towards the camera: in front (+Z), to its left (+X), above (+Y)
     assert back[2] > 0 and back[0] > 0 and back[1] > 0
     assert basis[0, 1] == pytest.approx(0.0, abs=1e-12)  # no roll: the image's horizontal stays level
+
+
+def test_the_body_style_covers_more_of_the_picture_than_sticks(data_dir, tmp_path):
+    motion = read_bvh(zeggs_bvh(data_dir)).slice(0, 4)
+    ink = {}
+    for style in ("body", "sticks"):
+        frames = decode_frames(render_video(motion, tmp_path / f"{style}.mp4", size=SIZE, style=style), SIZE)
+        ink[style] = float(np.mean(np.abs(frames[0].astype(int) - frames[0, 0, 0]).max(axis=-1) > 60))
+    assert ink["body"] > 3 * ink["sticks"] > 0

@@ -239,3 +239,19 @@ def test_page_without_audio_plays_to_the_end_on_the_wall_clock(browser, tmp_path
         assert viewer.errors == [] and viewer.requests == [viewer.url]
     finally:
         viewer.page.close()
+
+
+def test_the_body_style_draws_a_mannequin_and_sticks_draws_bones(browser, data_dir, tmp_path):
+    motion = read_bvh(zeggs(data_dir)[0]).slice(0, 30)
+    ink = {}
+    for style in ("body", "sticks"):
+        viewer = Viewer(browser, build_viewer(motion, tmp_path / f"{style}.html", style=style))
+        try:
+            picture = viewer.canvas()
+            ink[style] = float(np.mean(np.abs(picture - picture[0, 0]).max(axis=-1) > 40))
+            assert viewer.errors == []
+        finally:
+            viewer.page.close()
+    assert embedded_motion(viewer_html(motion))["body"]["head"] >= 0
+    assert "body" not in embedded_motion(viewer_html(motion, style="sticks"))
+    assert ink["body"] > 3 * ink["sticks"] > 0  # limbs as thick as limbs cover far more of the picture

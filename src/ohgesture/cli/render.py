@@ -19,6 +19,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--audio", type=Path, metavar="WAV", help="speech to mux in (any rate or width)")
     parser.add_argument("--caption", metavar="TEXT", help="text in the top-left corner, e.g. the emotion")
     parser.add_argument("--out", type=Path, required=True, metavar="OUT.mp4", help="the video to write")
+    parser.add_argument("--style", choices=["body", "sticks"], default="body",
+                        help="draw the mannequin body (default) or the bones as sticks")
     parser.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     parser.set_defaults(run=run)
 
@@ -29,6 +31,7 @@ def run(args: argparse.Namespace) -> int:
 
     claim_outputs({"--out": args.out}, args.force, inputs={"MOTION.bvh": args.motion, "--audio": args.audio})
     motion = read_bvh(args.motion)
-    render_video(motion, args.out, audio=args.audio, caption=args.caption, progress=True)
+    render_video(motion, args.out, audio=args.audio, caption=args.caption, progress=True,
+                 style=args.style)
     print(f"{motion.num_frames} frames ({motion.duration:.2f} s) -> {args.out}")
     return 0

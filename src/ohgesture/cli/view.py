@@ -19,6 +19,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--audio", type=Path, metavar="WAV", help="speech to embed (any rate or width)")
     parser.add_argument("--title", metavar="TEXT", help="page title (default: the motion's file name)")
     parser.add_argument("--out", type=Path, required=True, metavar="OUT.html", help="the page to write")
+    parser.add_argument("--style", choices=["body", "sticks"], default="body",
+                        help="draw the mannequin body (default) or the bones as sticks")
     parser.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     parser.set_defaults(run=run)
 
@@ -29,7 +31,8 @@ def run(args: argparse.Namespace) -> int:
 
     claim_outputs({"--out": args.out}, args.force, inputs={"MOTION.bvh": args.motion, "--audio": args.audio})
     motion = read_bvh(args.motion)
-    build_viewer(motion, args.out, audio=args.audio, title=args.title or args.motion.name)
+    build_viewer(motion, args.out, audio=args.audio, title=args.title or args.motion.name,
+                 style=args.style)
     size = args.out.stat().st_size / 1e6
     print(f"{motion.num_frames} frames ({motion.duration:.2f} s), {size:.1f} MB -> {args.out}")
     return 0

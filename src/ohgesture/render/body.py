@@ -113,10 +113,57 @@ def end_site_positions(skeleton: Skeleton, global_rotations: np.ndarray, positio
     return positions + np.einsum("...jab,jb->...ja", global_rotations, local)
 
 
-def bone_points(bones: np.ndarray, positions: np.ndarray, end_points: np.ndarray) -> np.ndarray:
-    """Both ends of every bone, (..., B, 2, 3), from joint positions (..., J, 3) and End Site points."""
-    table = np.concatenate([positions, end_points], axis=-2)  # joints, then End Sites by joint index
-    joints = positions.shape[-2]
-    start = bones[:, 0]
-    end = np.where(bones[:, 1] >= 0, bones[:, 1], joints + (-1 - bones[:, 1]))
-    return np.stack([table[..., start, :], table[..., end, :]], axis=-2)
+def body_points(skeleton: Skeleton, parts: Body, rotations: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """The points a mannequin is drawn from beyond the joints: End Sites then the head's centre, (T, E, 3).
+
+    rotations: global (T, J, 3, 3); positions: (T, J, 3). Bone ends ``-1 - j`` index the End Site of
+    joint j; :func:`bone_indices` turns them into rows of ``concat(positions, body_points)``.
+    """
+    sites = end_site_positions(skeleton, rotations, positions)[:, sorted(skeleton.end_sites)]
+    if parts.head < 0:
+        return sites
+    head = positions[:, parts.head] + rotations[:, parts.head] @ parts.head_offset
+    return np.concatenate([sites, head[:, None]], axis=1)
+
+
+def bone_indices(skeleton: Skeleton, parts: Body) -> np.ndarray:
+    """(B, 2) rows of ``concat(joint positions, body_points)`` at each bone's two ends."""
+    site_row = {joint: skeleton.num_joints + i for i, joint in enumerate(sorted(skeleton.end_sites))}
+    ends = [int(end) if end >= 0 else site_row[-1 - int(end)] for end in parts.bones[:, 1]]
+    return np.stack([parts.bones[:, 0], np.array(ends, dtype=np.int64)], axis=1).reshape(-1, 2)
+
+
+def head_index(skeleton: Skeleton, parts: Body) -> int:
+    """Row of the head's centre in ``concat(joint positions, body_points)``, or -1."""
+    return skeleton.num_joints + len(skeleton.end_sites) if parts.head >= 0 else -1
+
+
+@dataclass(frozen=True)
+class BodyDrawing:
+    """What a renderer draws a mannequin from, frame by frame.
+
+    points: (T, J + E, 3) joint positions, then End Sites and the head's centre
+    bones:  (B, 2) rows of ``points`` at each bone's ends; radii: (B,); sides: (B,) -1, 0 or +1
+    head:   row of the head's centre in ``points``, or -1; head_radius: its radius
+    """
+
+    points: np.ndarray
+    bones: np.ndarray
+    radii: np.ndarray
+    sides: np.ndarray
+    head: int
+    head_radius: float
+
+
+def body_drawing(motion) -> BodyDrawing:
+    """The mannequin of ``motion`` in every frame (``motion``: a :class:`~ohgesture.motion.motion.Motion`)."""
+    from ohgesture.motion.kinematics import forward_kinematics
+    from ohgesture.render.scene import joint_side
+
+    skeleton = motion.skeleton
+    parts = body(skeleton)
+    rotations, positions = forward_kinematics(skeleton.parents, motion.rotations, motion.local_translations())
+    points = np.concatenate([positions, body_points(skeleton, parts, rotations, positions)], axis=1)
+    sides = np.array([joint_side(skeleton.names[joint]) for joint in parts.bones[:, 0]], dtype=np.int64)
+    return BodyDrawing(points, bone_indices(skeleton, parts), parts.radii, sides, head_index(skeleton, parts),
+                       parts.head_radius)

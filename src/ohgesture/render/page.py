@@ -20,6 +20,7 @@ from ohgesture.atomic import atomic_write_text
 from ohgesture.errors import InputFileError
 from ohgesture.features.audio import SAMPLE_RATE
 from ohgesture.motion.motion import Motion
+from ohgesture.render.body import body_drawing
 from ohgesture.render.scene import floor_grid, joint_side, motion_bounds
 from ohgesture.render.soundtrack import soundtrack, wav_bytes
 
@@ -34,11 +35,22 @@ def _viewer_file(name: str) -> str:
     return files("ohgesture.render").joinpath("viewer", name).read_text(encoding="utf-8")
 
 
-def motion_payload(motion: Motion) -> dict[str, object]:
-    """What the page's script reads: skeleton, frame rate, bounds, floor and joint positions (T*J*3,)."""
+def motion_payload(motion: Motion, style: str = "body") -> dict[str, object]:
+    """What the page's script reads: skeleton, frame rate, bounds, floor and joint positions (T*J*3,);
+    for the body style also the mannequin (bones, radii, the End Sites' and head's points (T*E*3,))."""
     positions = motion.global_positions()  # (T, J, 3)
     bounds = motion_bounds(positions)
-    return {
+    payload: dict[str, object] = {"style": style}
+    if style == "body":
+        drawing = body_drawing(motion)
+        extra = drawing.points[:, motion.skeleton.num_joints:]  # (T, E, 3)
+        payload["body"] = {
+            "bones": drawing.bones.tolist(), "radii": np.round(drawing.radii, 3).tolist(),
+            "sides": drawing.sides.tolist(), "head": drawing.head,
+            "headRadius": round(drawing.head_radius, 3),
+            "points": np.rint(extra / POSITION_UNIT).astype(np.int64).ravel().tolist(),
+        }
+    return payload | {
         "fps": motion.fps,
         "frames": motion.num_frames,
         "names": motion.skeleton.names,
@@ -62,14 +74,14 @@ def _audio_element(samples: np.ndarray) -> str:
 
 
 def viewer_html(motion: Motion, audio: str | Path | np.ndarray | None = None,
-                title: str | None = None) -> str:
+                title: str | None = None, style: str = "body") -> str:
     """The whole page as text; see :func:`build_viewer`."""
     samples = None if audio is None else soundtrack(audio, motion.duration)
     parts = {
         "title": html.escape(title or "ohgesture viewer"),
         "style": _viewer_file("viewer.css"),
         "script": _viewer_file("viewer.js"),
-        "motion": _script_json(motion_payload(motion)),
+        "motion": _script_json(motion_payload(motion, style)),
         "audio": "" if samples is None else _audio_element(samples),
     }
     # One pass, so text put in (a title with braces, say) is never read as a placeholder itself.
@@ -77,16 +89,17 @@ def viewer_html(motion: Motion, audio: str | Path | np.ndarray | None = None,
 
 
 def build_viewer(motion: Motion, out_html: str | Path, audio: str | Path | np.ndarray | None = None,
-                 title: str | None = None) -> Path:
+                 title: str | None = None, style: str = "body") -> Path:
     """Write a self-contained offline viewer page for ``motion`` to ``out_html`` (atomically).
 
-    The page draws the skeleton on a canvas through its own perspective camera (drag to orbit, wheel
-    to zoom), with play/pause (button or space), a scrubber and a time readout. ``audio`` (a file, or
-    mono float32 samples at 16 kHz) is cut or padded to the motion, embedded as WAV, and drives the
-    animation clock while it plays.
+    The page draws the mannequin (``style="body"``: a thick stroke per bone, a disc for the head, far
+    parts first) or the bones (``"sticks"``) on a canvas through its own perspective camera (drag to
+    orbit, wheel to zoom), with play/pause (button or space), a scrubber and a time readout.
+    ``audio`` (a file, or mono float32 samples at 16 kHz) is cut or padded to the motion, embedded as
+    WAV, and drives the animation clock while it plays.
     """
     out_html = Path(out_html)
-    page = viewer_html(motion, audio, title)
+    page = viewer_html(motion, audio, title, style)
     try:
         atomic_write_text(out_html, page)
     except OSError as error:

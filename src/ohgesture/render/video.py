@@ -20,6 +20,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
+from matplotlib.patches import Circle
 from tqdm import tqdm
 
 from ohgesture.atomic import atomic_path
@@ -27,6 +28,7 @@ from ohgesture.errors import InputFileError
 from ohgesture.features.audio import SAMPLE_RATE
 from ohgesture.motion.motion import Motion
 from ohgesture.motion.resample import resample
+from ohgesture.render.body import BodyDrawing, body_drawing
 from ohgesture.render.scene import bone_pairs, floor_grid, joint_side, motion_bounds
 from ohgesture.render.soundtrack import soundtrack, wav_bytes
 
@@ -41,6 +43,8 @@ BACKGROUND = "#f5f4ef"
 FLOOR = "#d9d6ca"
 INK = "#2b2b2b"
 SIDE_COLOURS = {0: "#3a3a3a", 1: "#2c6fbb", -1: "#d1495b"}  # centre, left, right
+BODY_COLOURS = {0: "#9d9c96", 1: "#457dc7", -1: "#d15966"}  # the mannequin's, as in the glTF mesh
+STYLES = ("body", "sticks")
 
 
 def camera_basis(yaw_deg: float, pitch_deg: float) -> np.ndarray:
@@ -71,7 +75,8 @@ def framing(screen: np.ndarray, aspect: float) -> tuple[tuple[float, float], tup
     return (x - half_width, x + half_width), (y - half_height, y + half_height)
 
 
-def _frames(motion: Motion, caption: str | None, size: tuple[int, int]) -> Iterator[memoryview]:
+def _frames(motion: Motion, caption: str | None, size: tuple[int, int], style: str = "body"
+            ) -> Iterator[memoryview]:
     """RGBA pictures of every frame of ``motion``, each (H, W, 4) bytes, reusing one figure."""
     width, height = size
     basis = camera_basis(CAMERA_YAW_DEG, CAMERA_PITCH_DEG)
@@ -80,12 +85,18 @@ def _frames(motion: Motion, caption: str | None, size: tuple[int, int]) -> Itera
     bones = bone_pairs(motion.skeleton.parents)  # (B, 2)
     colours = [SIDE_COLOURS[joint_side(motion.skeleton.names[child])] for child, _ in bones]
     scale = min(width, height) / 640
+    drawing = body_drawing(motion) if style == "body" else None
+    framed = screen.reshape(-1, 2)
+    if drawing is not None:  # the body reaches a radius beyond its bones' ends
+        reach = max(drawing.head_radius, float(drawing.radii.max(initial=0.0)))
+        outline = project(drawing.points, basis).reshape(-1, 1, 2) + reach * np.array([[1, 1], [-1, -1]])
+        framed = outline.reshape(-1, 2)
 
     figure = Figure(figsize=(width / 100, height / 100), dpi=100, facecolor=BACKGROUND)
     canvas = FigureCanvasAgg(figure)
     axes = figure.add_axes((0, 0, 1, 1))
     axes.set_axis_off()
-    xlim, ylim = framing(screen.reshape(-1, 2), width / height)
+    xlim, ylim = framing(framed, width / height)
     axes.set_xlim(*xlim)
     axes.set_ylim(*ylim)
     axes.add_collection(LineCollection(project(floor_grid(motion_bounds(positions)), basis), colors=FLOOR,
@@ -95,17 +106,38 @@ def _frames(motion: Motion, caption: str | None, size: tuple[int, int]) -> Itera
                   fontsize=18 * scale)
     skeleton = axes.add_collection(LineCollection([], colors=colours, linewidths=3.5 * scale,
                                                   capstyle="round", animated=True))
+    points_per_unit = height / (ylim[1] - ylim[0]) * 72 / figure.dpi
+    head = Circle((0, 0), drawing.head_radius if drawing else 0, color=BODY_COLOURS[0], animated=True)
+    if drawing is not None and drawing.head >= 0:
+        axes.add_patch(head)
     stamp = axes.text(0.96, 0.04, "", transform=axes.transAxes, ha="right", va="bottom", color=INK,
                       fontsize=13 * scale, family="monospace", animated=True)
     canvas.draw()
     background = canvas.copy_from_bbox(figure.bbox)
     for frame in range(motion.num_frames):
         canvas.restore_region(background)
-        skeleton.set_segments(screen[frame, bones])  # (B, 2, 2)
+        if drawing is None:
+            skeleton.set_segments(screen[frame, bones])  # (B, 2, 2)
+        else:
+            _pose_body(skeleton, head, drawing, frame, basis, points_per_unit)
         stamp.set_text(f"{frame / motion.fps:6.2f} s")
         axes.draw_artist(skeleton)
+        if drawing is not None and drawing.head >= 0:
+            axes.draw_artist(head)
         axes.draw_artist(stamp)
         yield canvas.buffer_rgba()
+
+
+def _pose_body(strokes: LineCollection, head: Circle, drawing: BodyDrawing, frame: int, basis: np.ndarray,
+               points_per_unit: float) -> None:
+    """Set the mannequin's strokes for one frame: as wide as the bones are thick, far bones first."""
+    ends = drawing.points[frame, drawing.bones]  # (B, 2, 3)
+    order = np.argsort(ends.mean(axis=1) @ basis[2])  # ascending towards the camera
+    strokes.set_segments(project(ends[order], basis))
+    strokes.set_linewidths(2 * drawing.radii[order] * points_per_unit)
+    strokes.set_colors([BODY_COLOURS[side] for side in drawing.sides[order]])
+    if drawing.head >= 0:
+        head.set_center(project(drawing.points[frame, drawing.head], basis))
 
 
 def _ffmpeg_command(size: tuple[int, int], fps: float, wav: Path | None, out: Path) -> list[str]:
@@ -142,7 +174,7 @@ def _encode(frames: Iterator[memoryview], command: list[str], out: Path) -> None
 
 def render_video(motion: Motion, out: str | Path, audio: str | Path | np.ndarray | None = None,
                  caption: str | None = None, fps: float | None = None,
-                 size: tuple[int, int] = (640, 640), progress: bool = False) -> Path:
+                 size: tuple[int, int] = (640, 640), progress: bool = False, style: str = "body") -> Path:
     """Write an MP4 of ``motion`` to ``out`` (atomically) and return its path.
 
     motion:  any skeleton; drawn from its global joint positions, Y up, seen from the front at a slight
@@ -152,8 +184,11 @@ def render_video(motion: Motion, out: str | Path, audio: str | Path | np.ndarray
     fps:     frame rate of the video; the motion is resampled (slerp) when it differs. Default: the motion's
     size:    (width, height) in pixels, both even (yuv420p halves the colour resolution)
     progress: show a progress bar of the frames drawn
+    style:   "body" draws the mannequin (a thick stroke per bone, a disc for the head), "sticks" the bones
     """
     out = Path(out)
+    if style not in STYLES:
+        raise ValueError(f"style must be one of {', '.join(STYLES)}, not {style!r}")
     if size[0] % 2 or size[1] % 2 or min(size) < 16:
         raise ValueError(f"video size must be even and at least 16 pixels, not {size}")
     if fps is not None and fps != motion.fps:
@@ -166,7 +201,7 @@ def render_video(motion: Motion, out: str | Path, audio: str | Path | np.ndarray
                 wav = Path(scratch) / "speech.wav"
                 wav.write_bytes(wav_bytes(samples, SAMPLE_RATE))
             command = _ffmpeg_command(size, motion.fps, wav, temporary)
-            frames = tqdm(_frames(motion, caption, size), total=motion.num_frames, unit="frame",
+            frames = tqdm(_frames(motion, caption, size, style), total=motion.num_frames, unit="frame",
                           desc="render", disable=not progress, leave=False)
             _encode(frames, command, out)
     except OSError as error:

@@ -8,6 +8,10 @@
   const positions = Float32Array.from(data.positions, (v) => v * data.unit); // (T * J * 3)
   const bones = data.parents.flatMap((parent, child) => (parent < 0 ? [] : [[child, parent]]));
   const colours = { 0: "#3a3a3a", 1: "#2c6fbb", "-1": "#d1495b" }; // centre, left, right
+  const bodyColours = { 0: "#9d9c96", 1: "#457dc7", "-1": "#d15966" }; // the mannequin's
+  const body = data.body || null;
+  const extra = body ? Float32Array.from(body.points, (v) => v * data.unit) : null; // (T * E * 3)
+  const extraCount = body ? body.points.length / (3 * data.frames) : 0;
   const [low, high] = data.bounds;
   const target = low.map((v, i) => (v + high[i]) / 2);
   const radius = Math.hypot(...high.map((v, i) => v - low[i])) / 2 || 1;
@@ -80,17 +84,48 @@
     requestAnimationFrame(tick);
   }
 
-  // Joint positions at time t, interpolated linearly between the two nearest frames.
-  function pose(t) {
+  // Points (count per frame) at time t, interpolated linearly between the two nearest frames.
+  function interpolate(values, count, t) {
     const f = Math.min(Math.max(t * data.fps, 0), data.frames - 1);
     const k = Math.floor(f);
     const w = f - k;
     const next = Math.min(k + 1, data.frames - 1);
-    const out = new Float32Array(joints * 3);
-    for (let i = 0; i < joints * 3; i++) {
-      out[i] = (1 - w) * positions[k * joints * 3 + i] + w * positions[next * joints * 3 + i];
+    const out = new Float32Array(count * 3);
+    for (let i = 0; i < count * 3; i++) {
+      out[i] = (1 - w) * values[k * count * 3 + i] + w * values[next * count * 3 + i];
     }
     return out;
+  }
+
+  function pose(t) {
+    return interpolate(positions, joints, t);
+  }
+
+  // The mannequin: a stroke as wide as each bone is thick and a disc for the head, far parts first.
+  function drawBody(project, focal, t, scale) {
+    const p = pose(t);
+    const q = interpolate(extra, extraCount, t);
+    const screen = [];
+    for (let j = 0; j < joints; j++) screen.push(project(p[3 * j], p[3 * j + 1], p[3 * j + 2]));
+    for (let e = 0; e < extraCount; e++) screen.push(project(q[3 * e], q[3 * e + 1], q[3 * e + 2]));
+    const parts = body.bones.map(([a, b], i) => ({ a, b, radius: body.radii[i], side: body.sides[i] }));
+    if (body.head >= 0) parts.push({ a: body.head, b: body.head, radius: body.headRadius, side: 0 });
+    const visible = parts.filter(({ a, b }) => screen[a] && screen[b]);
+    visible.sort((u, v) => screen[v.a][2] + screen[v.b][2] - screen[u.a][2] - screen[u.b][2]);
+    for (const { a, b, radius, side } of visible) {
+      const depth = (screen[a][2] + screen[b][2]) / 2;
+      const width = Math.max(scale, (2 * radius * focal) / depth);
+      context.strokeStyle = bodyColours[side];
+      context.fillStyle = bodyColours[side];
+      if (a === b) {
+        context.beginPath();
+        context.arc(screen[a][0], screen[a][1], width / 2, 0, 2 * Math.PI);
+        context.fill();
+      } else {
+        context.lineWidth = width;
+        line(screen[a], screen[b]);
+      }
+    }
   }
 
   // Camera axes (right, up, backward) for a camera orbiting the target at azimuth yaw from +Z and
@@ -155,6 +190,12 @@
       if (a && b) line(a, b);
     }
     time = Math.min(currentTime(), duration);
+    if (body) {
+      drawBody(project, height / 2 / Math.tan(fov / 2), time, scale);
+      scrub.value = time;
+      readout.value = `${time.toFixed(2)} / ${duration.toFixed(2)} s`;
+      return;
+    }
     const p = pose(time);
     const screen = [];
     for (let j = 0; j < joints; j++) screen.push(project(p[3 * j], p[3 * j + 1], p[3 * j + 2]));
