@@ -11,11 +11,14 @@ from export_tools import CHROMIUM, CHROMIUM_ARGS, REPO, assert_valid, unavailabl
 from ohgesture import read_bvh
 from ohgesture.errors import OhgestureError
 from ohgesture.export import read_gltf, write_gltf
+from ohgesture.export.mannequin import mannequin
 from ohgesture.export.units import metres_per_unit, rest_extent
 from ohgesture.motion import read_smplx_npz
+from ohgesture.motion.kinematics import forward_kinematics
 from ohgesture.motion.motion import Motion
 from ohgesture.motion.rotations import quat_slerp
 from ohgesture.motion.skeleton import Skeleton
+from ohgesture.motion.subsets import rest_positions
 
 WAVE = REPO / "examples" / "wave.bvh"
 THREE = REPO / "src" / "ohgesture" / "render" / "three"
@@ -80,9 +83,9 @@ def test_a_motion_without_frames_is_refused(tmp_path):
 # --- three.js in headless Chromium ------------------------------------------------------------------
 
 
-def reference_positions(motion: Motion, seconds: float) -> np.ndarray:
-    """Global positions at a time between frames, as a glTF player interpolates: local rotations slerped,
-    translations linear, then forward kinematics. (J, 3)"""
+def reference_pose(motion: Motion, seconds: float) -> tuple[np.ndarray, np.ndarray]:
+    """Global rotations (J, 3, 3) and positions (J, 3) at a time between frames, as a glTF player
+    interpolates: local rotations slerped, translations linear, then forward kinematics."""
     frame = seconds * motion.fps
     k = int(np.floor(frame))
     weight = frame - k
@@ -93,7 +96,9 @@ def reference_positions(motion: Motion, seconds: float) -> np.ndarray:
         pair = motion.joint_translations[k : k + 2]
         translations = ((1 - weight) * pair[0] + weight * pair[1])[None]
     between = Motion(motion.skeleton, rotations[None], roots[None], motion.fps, translations)
-    return between.global_positions()[0]
+    world, positions = forward_kinematics(motion.skeleton.parents, between.rotations,
+                                          between.local_translations())
+    return world[0], positions[0]
 
 
 @pytest.fixture(scope="module")
@@ -110,7 +115,7 @@ def browser():
         launched.close()
 
 
-def play_in_three(browser, glb: Path, joints: list[str], times: list[float]) -> dict:
+def play_in_three(browser, glb: Path, joints: list[str], times: list[float], vertices: list[int]) -> dict:
     """Open the three.js test page on a made-up origin whose files are served from disk (no socket)."""
     files = {"/play.html": PAGE, "/take.glb": glb}
     page = browser.new_page()
@@ -130,7 +135,8 @@ def play_in_three(browser, glb: Path, joints: list[str], times: list[float]) -> 
 
     page.route("http://ohgesture.test/**", serve)
     try:
-        query = f"joints={','.join(joints)}&times={','.join(map(str, times))}"
+        query = "&".join(f"{key}={','.join(map(str, values))}"
+                         for key, values in (("joints", joints), ("times", times), ("vertices", vertices)))
         page.goto(f"http://ohgesture.test/play.html?{query}")
         page.wait_for_function("() => window.result !== undefined", timeout=30_000)
         result = page.evaluate("() => window.result")
@@ -145,13 +151,21 @@ def test_three_js_plays_the_hand_where_we_put_it(browser, data_dir, tmp_path, co
     motion = take(data_dir, corpus).in_file_order()
     glb = write_gltf(motion, tmp_path / "take.glb")
     times = [0.0, 1.2345, (motion.num_frames - 1) / motion.fps]
-    result = play_in_three(browser, glb, [hand, "Head"], times)
-
     metres = metres_per_unit(motion.skeleton)
-    height = rest_extent(motion.skeleton) * metres
+    body = mannequin(motion.skeleton, metres)
     joint = motion.skeleton.index(hand)
+    carrier = joint if np.any(body.joints == joint) else int(motion.skeleton.parents[joint])  # Bandai: a
+    vertex = int(np.flatnonzero(body.joints == carrier)[0])  # hand without a bone; then the forearm's
+    result = play_in_three(browser, glb, [hand, "Head"], times, [vertex])
+
+    height = rest_extent(motion.skeleton) * metres
+    bind = rest_positions(motion.skeleton)[carrier] * metres
     assert result["skinned"] == 1
     assert result["duration"] == pytest.approx((motion.num_frames - 1) / motion.fps, abs=1e-5)
-    for seconds, played in zip(times, result["positions"][hand], strict=True):
-        ours = reference_positions(motion, min(seconds, (motion.num_frames - 1.001) / motion.fps))[joint]
-        assert np.abs(np.array(played) - ours * metres).max() < 1e-4 * height, seconds
+    for seconds, played, skinned in zip(times, result["positions"][hand], result["skinnedVertices"][0],
+                                        strict=True):
+        world, positions = reference_pose(motion, min(seconds, (motion.num_frames - 1.001) / motion.fps))
+        assert np.abs(np.array(played) - positions[joint] * metres).max() < 1e-4 * height, seconds
+        # Rigid skinning: the vertex keeps its place in the hand's frame, as it was in the bind pose.
+        expected = positions[carrier] * metres + world[carrier] @ (body.positions[vertex] - bind)
+        assert np.abs(np.array(skinned) - expected).max() < 1e-4 * height, seconds
