@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from export_tools import CHROMIUM, CHROMIUM_ARGS, REPO, assert_valid, unavailable, validate
+from scipy.spatial.transform import Rotation
 
 from ohgesture import read_bvh
 from ohgesture.errors import OhgestureError
@@ -16,7 +17,7 @@ from ohgesture.export.units import metres_per_unit, rest_extent
 from ohgesture.motion import read_smplx_npz
 from ohgesture.motion.kinematics import forward_kinematics
 from ohgesture.motion.motion import Motion
-from ohgesture.motion.rotations import quat_slerp
+from ohgesture.motion.rotations import matrix_to_quat, quat_slerp, quat_to_matrix
 from ohgesture.motion.skeleton import Skeleton
 from ohgesture.motion.subsets import rest_positions
 
@@ -169,3 +170,36 @@ def test_three_js_plays_the_hand_where_we_put_it(browser, data_dir, tmp_path, co
         # Rigid skinning: the vertex keeps its place in the hand's frame, as it was in the bind pose.
         expected = positions[carrier] * metres + world[carrier] @ (body.positions[vertex] - bind)
         assert np.abs(np.array(skinned) - expected).max() < 1e-4 * height, seconds
+
+
+def test_an_engine_rig_with_rest_rotations_under_a_scaled_armature_reads_the_same(data_dir, tmp_path):
+    """Engine rigs turn every joint's frame at rest and hang the skeleton under an ``Armature`` node with
+    a scale. Build one from a real take: joint j's frame turned by Q_j, so local rotations become
+    ``Q_parent^T r_j Q_j``, offsets ``Q_parent^T t_j`` and the rest rotation ``Q_parent^T Q_j``."""
+    import pygltflib as gl
+
+    motion = take(data_dir, "zeggs").in_file_order()
+    skeleton = motion.skeleton
+    turns = Rotation.random(skeleton.num_joints, random_state=4).as_matrix()  # Q_j, (J, 3, 3)
+    parents = skeleton.parents
+    turn_parent = np.where((parents >= 0)[:, None, None], turns[np.maximum(parents, 0)], np.eye(3))
+    local = quat_to_matrix(motion.rotations)
+    turned_local = np.swapaxes(turn_parent, -1, -2) @ local @ turns  # (T, J, 3, 3)
+    offsets = np.einsum("jba,jb->ja", turn_parent, skeleton.offsets)
+    offsets[0] = skeleton.offsets[0]
+    rig = Motion(Skeleton(skeleton.names, parents, offsets, skeleton.channels), matrix_to_quat(turned_local),
+                 motion.root_positions, motion.fps)
+    path = write_gltf(rig, tmp_path / "rig.glb", mesh=False, units="m")  # centimetre numbers ...
+    gltf = gl.GLTF2().load(str(path))
+    rest = Rotation.from_matrix(np.swapaxes(turn_parent, -1, -2) @ turns).as_quat()  # (x, y, z, w)
+    for joint in range(skeleton.num_joints):
+        gltf.nodes[joint].rotation = rest[joint].tolist()
+    gltf.nodes.append(gl.Node(name="Armature", children=[0], scale=[0.01, 0.01, 0.01]))  # ... scaled to m
+    gltf.scenes[0].nodes = [len(gltf.nodes) - 1]
+    gltf.save_binary(str(path))
+    assert_valid(path)
+
+    back = read_gltf(path)
+    assert back.skeleton.names == skeleton.names
+    np.testing.assert_allclose(back.global_positions(), 0.01 * motion.global_positions(), atol=1e-6)
+    np.testing.assert_allclose(rest_positions(back.skeleton), 0.01 * rest_positions(skeleton), atol=1e-6)

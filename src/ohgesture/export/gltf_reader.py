@@ -1,6 +1,6 @@
 """Read a glTF 2.0 skeleton and its animation (GLB or .gltf, pygltflib) into a :class:`Motion` in metres.
 
-Any rig reads, not only ours: the joints are the skin's (or, with no skin, every node without a mesh),
+Any rig reads, not only ours: the joints are the skin's (or, with no skin, the animated nodes),
 nodes above the root (an ``Armature`` node with a scale or a turn) are folded into the root, and rest
 rotations (engine rigs rarely have the identity there) are baked out, so the Motion has BVH's identity
 rest pose with the same world positions: each joint's offset is its rest position relative to its parent
@@ -91,12 +91,20 @@ def _load(path: Path) -> gl.GLTF2:
 
 
 def _joints(gltf: gl.GLTF2, path: Path) -> tuple[list[int], np.ndarray]:
-    """Joint node indices, parents first (depth-first), and each one's parent position in that list."""
+    """Joint node indices, parents first (depth-first), and each one's parent position in that list.
+
+    The joints are the skin's; without a skin, the animated nodes and the mesh-less nodes below them;
+    without an animation either (a bare rig), every node without a mesh or camera.
+    """
     parent_of = {child: index for index, node in enumerate(gltf.nodes) for child in node.children}
+    bare = {i for i, node in enumerate(gltf.nodes) if node.mesh is None and node.camera is None}
     if gltf.skins:
         candidates = set(gltf.skins[0].joints)
+    elif gltf.animations:  # the animated nodes and what hangs below them, not an Armature node above
+        animated = {c.target.node for c in gltf.animations[0].channels if c.target.node is not None}
+        candidates = {n for root in animated for n in _subtree(gltf.nodes, root, bare)} & bare
     else:
-        candidates = {i for i, node in enumerate(gltf.nodes) if node.mesh is None and node.camera is None}
+        candidates = bare
     candidates -= {i for i, node in enumerate(gltf.nodes) if (node.extras or {}).get(END_SITE_EXTRA)}
     roots = [j for j in candidates if parent_of.get(j) not in candidates]
     if not roots:
