@@ -11,6 +11,7 @@ from scipy.spatial.transform import Rotation
 from ohgesture import read_bvh, write_bvh
 from ohgesture.cli import main
 from ohgesture.errors import OhgestureError
+from ohgesture.export import write_gltf
 from ohgesture.export.retarget import _next_common, load_rig, match_joints, retarget
 from ohgesture.motion.motion import Motion
 from ohgesture.motion.skeleton import Skeleton
@@ -40,7 +41,11 @@ def a_pose_mixamo_rig(path: Path) -> Path:
         below = descendants(skeleton, skeleton.index(f"mixamorig:{side}Arm"))
         offsets[below] = offsets[below] @ turn.T
     rig = Skeleton(skeleton.names, skeleton.parents, offsets)
-    write_bvh(Motion(rig, np.tile([1.0, 0, 0, 0], (1, rig.num_joints, 1)), offsets[:1], 30.0), path)
+    rest = Motion(rig, np.tile([1.0, 0, 0, 0], (1, rig.num_joints, 1)), offsets[:1], 30.0)
+    if path.suffix == ".glb":
+        write_gltf(rest, path, mesh=True)
+    else:
+        write_bvh(rest, path)
     return path
 
 
@@ -64,9 +69,10 @@ def max_angle_deg(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> float:
     return float(np.degrees(np.arccos(np.clip(cosines, -1, 1))).max())
 
 
-def test_zeggs_to_an_a_pose_mixamo_rig_and_back_keeps_bone_directions(data_dir, tmp_path):
+@pytest.mark.parametrize("suffix", [".bvh", ".glb"])
+def test_zeggs_to_an_a_pose_mixamo_rig_and_back_keeps_bone_directions(data_dir, tmp_path, suffix):
     motion = zeggs(data_dir)
-    rig = load_rig(a_pose_mixamo_rig(tmp_path / "mixamo_a_pose.bvh"))
+    rig = load_rig(a_pose_mixamo_rig(tmp_path / f"mixamo_a_pose{suffix}"))
     rest_arm = rest_positions(rig.skeleton)[[rig.skeleton.index("mixamorig:LeftArm"),
                                              rig.skeleton.index("mixamorig:LeftForeArm")]]
     drop = np.degrees(np.arctan2(rest_arm[0, 1] - rest_arm[1, 1], rest_arm[1, 0] - rest_arm[0, 0]))
