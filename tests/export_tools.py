@@ -43,4 +43,4 @@ def validate(*paths: Path) -> list[dict]:
 
 def assert_valid(*paths: Path) -> None:
     for report in validate(*paths):
-        assert report["errors"] == 0, report["messages"]
+        assert report["errors"] == 0 and report["warnings"] == 0, report["messages"]
