@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import tracemalloc
 from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from ohgesture.checkpoint import CheckpointError
 from ohgesture.cli import main
@@ -15,7 +17,7 @@ from ohgesture.data.preprocess import PreprocessSettings, preprocess
 from ohgesture.data.synthetic import SAMPLE_RATE, synthesize_take, write_corpus
 from ohgesture.errors import LabelError, OhgestureError
 from ohgesture.motion import read_bvh, write_bvh
-from ohgesture.pipeline import GesturePipeline, clip_starts
+from ohgesture.pipeline import EMOG_OVERLAP, GesturePipeline, clip_starts
 from ohgesture.train import Trainer
 from ohgesture.training_config import TrainConfig
 
@@ -52,10 +54,77 @@ def speech():
     return synthesize_take(50, seconds=7.3, seed=11).audio
 
 
-def test_clip_starts_cover_every_frame():
-    assert clip_starts(100, 40, 8) == [0, 32, 64]
+@contextlib.contextmanager
+def model_calls(pipe: GesturePipeline):
+    """Every forward of the pipeline's real model: (x_t, t, cond, output), observed by a torch hook."""
+    calls = []
+    handle = pipe.model.register_forward_hook(lambda module, args, output: calls.append((*args, output)))
+    try:
+        yield calls
+    finally:
+        handle.remove()
+
+
+def test_clip_starts_cover_every_frame_and_the_last_clip_ends_with_the_audio():
+    assert clip_starts(100, 40, 8) == [0, 32, 60]
+    assert clip_starts(104, 40, 8) == [0, 32, 64]
+    assert clip_starts(73, 40, 8) == [0, 32, 33]
     assert clip_starts(40, 40, 8) == [0]
     assert clip_starts(10, 40, 8) == [0]
+    for frames in range(41, 300):
+        starts = np.array(clip_starts(frames, 40, 8))
+        assert starts[0] == 0 and starts[-1] + 40 == frames
+        assert (np.diff(starts) >= 1).all() and (np.diff(starts) <= 32).all()  # overlaps of >= 8 frames
+
+
+def test_every_clip_has_the_trained_length_and_hears_its_own_frames(pipe, speech):
+    audio = pipe.audio_features(speech)
+    with model_calls(pipe) as calls:
+        list(pipe.stream_features(audio, emotion="anger", steps=2))
+    starts = clip_starts(len(audio), pipe.clip_frames, pipe.overlap)
+    assert len(calls) == 2 * len(starts) and starts[-1] + pipe.clip_frames == len(audio)
+    assert [x_t.shape[1] for x_t, *_ in calls] == [pipe.clip_frames] * len(calls)
+    for (_, _, cond, _), start in zip(calls[1::2], starts, strict=True):
+        np.testing.assert_array_equal(cond.audio[0].numpy(), audio[start:start + pipe.clip_frames])
+
+
+def test_the_seed_gesture_is_the_frames_before_the_clip_as_in_training(pipe, speech, tmp_path):
+    """A training window's seed is the S frames before it (data/windows.py); at inference the seed of
+    every clip must be the S frames generated just before it, and the first clip's the seed pose's end."""
+    if not pipe.model.seed_gesture:
+        pytest.skip("EMoG takes no seed condition (see the inpainting tests)")
+    take = synthesize_take(0, seconds=3, seed=4, fps=pipe.fps)
+    write_bvh(take.motion, tmp_path / "seed.bvh")
+    audio = pipe.audio_features(speech)
+    with model_calls(pipe) as calls:
+        list(pipe.stream_features(audio, emotion="anger", steps=2, seed_bvh=tmp_path / "seed.bvh"))
+    starts = clip_starts(len(audio), pipe.clip_frames, pipe.overlap)
+    assert len(starts) > 2 and starts[-1] - starts[-2] < pipe.seed_frames + pipe.overlap
+    generated = np.full((len(audio), *pipe.statistics["motion_mean"].shape), np.nan, np.float32)
+    seeds = []
+    for (_, _, cond, x0_hat), start in zip(calls[1::2], starts, strict=True):  # DDIM's last x0 is the clip
+        seeds.append((start, cond.seed[0].numpy()))
+        generated[start:start + pipe.clip_frames] = x0_hat[0].numpy()  # the newest clip where they overlap
+    np.testing.assert_array_equal(seeds[0][1], pipe.motion_features(read_bvh(tmp_path / "seed.bvh"))[-8:])
+    for start, seed in seeds[1:]:
+        # (the copy of `generated` as of that clip: later clips only write at or after their start)
+        np.testing.assert_array_equal(seed, generated[start - pipe.seed_frames:start])
+
+
+def test_speakers_by_name_or_id_reach_the_model(pipe, speech):
+    assert pipe.speakers == ["ava", "ben"]
+    by_name = pipe(speech, emotion="anger", speaker="Ben", steps=2)
+    by_id = pipe(speech, emotion="anger", speaker=1, steps=2)
+    np.testing.assert_array_equal(by_name.rotations, by_id.rotations)
+    with model_calls(pipe) as calls:
+        pipe(speech, emotion="anger", speaker="1", steps=2)
+    assert {int(cond.speaker) for _, _, cond, _ in calls} == {1}
+    if pipe.record["model"] == "emog":  # OHGesture has no speaker condition
+        assert not np.allclose(by_name.rotations, pipe(speech, emotion="anger", steps=2).rotations)
+    with pytest.raises(LabelError, match="ava, ben"):
+        pipe(speech, speaker="zoe")
+    with pytest.raises(LabelError, match="ava, ben"):
+        pipe(speech, speaker=2)
 
 
 def test_output_has_one_frame_per_frame_of_audio_on_the_full_skeleton(pipe, speech):
@@ -76,12 +145,17 @@ def test_same_seed_same_motion_and_stream_equals_the_full_call(pipe, speech):
     assert not np.array_equal(full.rotations, other.rotations)
 
 
-def test_guidance_one_is_the_conditional_model_and_emotion_matters(pipe, speech):
-    plain = pipe(speech, emotion="anger", steps=4)
-    guided = pipe(speech, emotion="anger", guidance=1.0, steps=4)
-    assert np.array_equal(plain.rotations, guided.rotations)
-    strong = pipe(speech, emotion="anger", guidance=3.0, steps=4)
-    assert not np.allclose(strong.rotations, plain.rotations)
+def test_guidance_steers_away_from_c_null_which_keeps_the_speech(pipe, speech):
+    """Eq. 1.9: gamma G(c) + (1 - gamma) G(c_null), c_null = [null seed, null emotion, a, v]: the model's
+    two branches in one batch, the second with seed and emotion dropped and the same speech."""
+    with model_calls(pipe) as calls:
+        strong = pipe(speech, emotion="anger", speaker=0, guidance=3.0, steps=2)
+    for x_t, _, cond, _ in calls:
+        assert x_t.shape[0] == 2 and torch.equal(x_t[0], x_t[1])
+        assert torch.equal(cond.audio[0], cond.audio[1]) and cond.emotion.tolist() == [2, 2]
+        assert cond.drop_emotion.tolist() == [False, True] and cond.drop_seed.tolist() == [False, True]
+        assert cond.speaker.tolist() == [0, 0]
+    assert not np.allclose(strong.rotations, pipe(speech, emotion="anger", speaker=0, steps=2).rotations)
 
 
 def test_interpolation_at_mix_one_is_the_first_emotion(pipe, speech):
@@ -104,19 +178,22 @@ def test_edited_joints_change_and_the_others_follow_the_reference(pipe, speech, 
 
 
 def test_a_seed_pose_leads_into_the_first_frames(pipe, speech, tmp_path):
+    """OHGesture fades in from the seed's last pose; EMoG's first 4 frames ARE the seed's last 4 (they
+    are inpainted: a fade from the held last pose would step back in time)."""
     take = synthesize_take(0, seconds=6, seed=4, fps=pipe.fps)
     apex = round(take.stroke_onsets[3] * pipe.fps)  # arms raised: far from the rest-like output
     write_bvh(take.motion.slice(0, apex + 1), tmp_path / "seed.bvh")
     motion = pipe(speech, emotion="sadness", steps=4, seed=6, seed_bvh=tmp_path / "seed.bvh")
     unseeded = pipe(speech, emotion="sadness", steps=4, seed=6)
-    last = read_bvh(tmp_path / "seed.bvh").rotations[-1]
+    seed = read_bvh(tmp_path / "seed.bvh")
 
-    def closeness(m):
-        return np.abs(np.sum(m.rotations[0] * last, -1)).min()
+    def closeness(m, frame=0, to=-1):
+        return np.abs(np.sum(m.rotations[frame] * seed.rotations[to], -1)).min()
 
-    if not pipe.model.seed_gesture:  # EMoG inpaints the seed frames: exactly the seed pose
-        assert closeness(motion) == pytest.approx(1.0, abs=1e-4)
     assert closeness(motion) > 0.99 > closeness(unseeded)
+    if not pipe.model.seed_gesture:
+        for frame in range(EMOG_OVERLAP):
+            assert closeness(motion, frame, frame - EMOG_OVERLAP) == pytest.approx(1.0, abs=1e-4)
 
 
 @pytest.mark.slow
@@ -172,7 +249,12 @@ def test_generate_command_writes_bvh_npz_and_refuses_to_overwrite(pipe, speech, 
     video = [*args[:7], "--out", str(tmp_path / "v.bvh"), "--video", str(tmp_path / "v.mp4")]
     assert main(video) == 0 and (tmp_path / "v.mp4").stat().st_size > 1000
     assert main(["info", str(pipe.directory)]) == 0
-    assert "emotions: neutral, happiness" in capsys.readouterr().out
+    summary = capsys.readouterr().out
+    assert "emotions: neutral, happiness" in summary and "speakers: 0 ava, 1 ben" in summary
+    speaker = [*args[:7], "--speaker", "ben", "--out", str(tmp_path / "s.bvh")]
+    assert main(speaker) == 0 and read_bvh(tmp_path / "s.bvh").num_frames == round(7.3 * pipe.fps)
+    wrong = [*args[:7], "--speaker", "zoe", "--out", str(tmp_path / "w.bvh")]
+    assert main(wrong) == 2 and "ava, ben" in capsys.readouterr().err and not (tmp_path / "w.bvh").exists()
 
 
 def test_evaluate_scores_the_model_beside_the_baselines(pipe, cache, tmp_path, capsys):

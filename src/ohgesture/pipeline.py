@@ -3,11 +3,14 @@
 Speech of any length: the features are computed once for the whole audio, then the model generates
 clips of the length it was trained on, each overlapping the previous one:
 
-- OHGesture: the last ``seed_frames`` (8) generated frames are the next clip's seed gesture ``s``;
-- EMoG: the next clip's first 4 frames are fixed to them by inpainting.
+- OHGesture: the ``seed_frames`` (8) generated frames just before a clip are its seed gesture ``s``,
+  as a training window's seed is the frames before it;
+- EMoG: the frames a clip shares with the previous one (4) are fixed to them by inpainting.
 
-A seed pose (a BVH leading into the speech) seeds the first clip the same way, and the first frames
-fade in from its last pose, so the gestures start where the seed motion ends.
+Every clip has the trained length: the last one ends with the audio, overlapping the one before by as
+much as it takes (a shorter, zero-padded clip would show the models frames they never saw in training).
+A seed pose (a BVH leading into the speech) seeds the first clip the same way: OHGesture's first frames
+fade in from its last pose, and EMoG's first 4 frames are the seed's last 4 (no fade: they already are).
 
 Over each overlap the two clips are cross-faded in rotation space (slerp, root translation linearly).
 No tail is dropped: the output has ``round(duration * fps)`` frames. Each clip draws its noise from a
@@ -29,7 +32,7 @@ from ohgesture.checkpoint import CheckpointError, load_checkpoint
 from ohgesture.conditioning import Conditioning
 from ohgesture.data.normalize import denormalize, normalize
 from ohgesture.diffusion import Known, make_schedule
-from ohgesture.errors import OhgestureError
+from ohgesture.errors import LabelError, OhgestureError
 from ohgesture.features.audio import AcousticSettings, acoustic_features, load_audio, motion_frame_count
 from ohgesture.features.labels import LabelSet
 from ohgesture.features.text import Word, read_transcript, text_features
@@ -48,6 +51,7 @@ class Request:
     """Everything one generation asks for, resolved to ids and arrays."""
 
     emotion: int
+    speaker: int
     emotion_to: int | None
     mix: float | None
     guidance: float
@@ -78,6 +82,7 @@ class GesturePipeline:
         self.skeleton = subset_skeleton(self.full_skeleton, record["joints"])
         self.representation = Representation.from_dict(record["representation"])
         self.labels = LabelSet(record["labels"]["title"], record["labels"]["names"])
+        self.speakers = list(record.get("speakers") or [])
         self.fps = float(record["fps"])
         self.clip_frames = int(record["clip_frames"])
         self.seed_frames = int(record["seed_frames"])
@@ -164,6 +169,7 @@ class GesturePipeline:
         text_features: np.ndarray | None = None,
         *,
         emotion: str | None = None,
+        speaker: str | int | None = None,
         emotion_to: str | None = None,
         mix: float | None = None,
         guidance: float = 1.0,
@@ -178,8 +184,10 @@ class GesturePipeline:
         """:meth:`stream` from precomputed, normalised features (T, Da) and (T, Dt) (evaluation uses it).
 
         ``emotion``: a name of the checkpoint's label set (None: the null emotion; EMoG reads it from
-        the audio); ``guidance``: gamma of classifier-free guidance (Eq. 1.9, 1 = the conditional
-        model); ``emotion_to`` and ``mix``: interpolate between two emotions (mix 1 = ``emotion``);
+        the audio); ``speaker``: a speaker of the training data, by name or id (see
+        :meth:`speaker_id`; None: the null speaker, which training drops to); ``guidance``: gamma of
+        classifier-free guidance (Eq. 1.9, 1 = the conditional model); ``emotion_to`` and ``mix``:
+        interpolate between two emotions (mix 1 = ``emotion``);
         ``steps`` and ``sampler`` ("ddim" or "ddpm"); ``seed``: same seed, same motion; ``seed_bvh``: a
         motion (BVH path or Motion) whose end the gestures start from; ``edit_joints`` (names or
         groups) with ``reference``: regenerate only those joints of the reference; ``progress(done,
@@ -187,9 +195,25 @@ class GesturePipeline:
         """
         frames = len(audio_features)
         request = self._request(
-            frames, emotion, emotion_to, mix, guidance, steps, sampler, seed, seed_bvh, edit_joints, reference
+            frames, emotion, speaker, emotion_to, mix, guidance, steps, sampler, seed, seed_bvh, edit_joints,
+            reference,
         )
         yield from self._generate(audio_features, text_features, request, progress)
+
+    def speaker_id(self, speaker: str | int | None) -> int:
+        """The id of a training speaker given by name (case ignored) or by id; -1 (the null) for None."""
+        if speaker is None:
+            return -1
+        if not self.speakers:
+            raise LabelError("this checkpoint was trained without speaker labels")
+        text = str(speaker)
+        folded = [name.lower() for name in self.speakers]
+        if text.lower() in folded:
+            return folded.index(text.lower())
+        if text.isdigit() and int(text) < len(self.speakers):
+            return int(text)
+        raise LabelError(f"unknown speaker '{speaker}'; valid: {', '.join(self.speakers)} "
+                         f"(or ids 0..{len(self.speakers) - 1})")
 
     def _words(self, samples: np.ndarray, transcript, asr: bool) -> list[Word]:
         if not self.record["text"]:
@@ -206,6 +230,7 @@ class GesturePipeline:
         self,
         frames,
         emotion,
+        speaker,
         emotion_to,
         mix,
         guidance,
@@ -235,6 +260,7 @@ class GesturePipeline:
             mask[resolve_joints(self.skeleton, edit_joints)] = True
         return Request(
             emotion_id,
+            self.speaker_id(speaker),
             target,
             mix,
             guidance,
@@ -253,22 +279,24 @@ class GesturePipeline:
         """Clip after clip; each chunk is yielded once the next clip has been blended into its end."""
         frames = len(audio)
         starts = clip_starts(frames, self.clip_frames, self.overlap)
-        previous = previous_features = None
+        previous = None
+        recent = Recent(None, 0)
         previous_start = emitted = 0
         if progress is not None:
             progress(0, len(starts))
         for index, start in enumerate(starts):
             stop = min(start + self.clip_frames, frames)
-            features = self._sample(index, start, stop, audio, text, request, previous_features)
+            features = self._sample(index, start, stop, audio, text, request, recent)
+            recent = recent.extended(features, start, self.clip_frames + self.seed_frames)
             offset = start - previous_start
             clip = self._decode(features, previous, offset)
-            if index == 0 and request.seed_features is not None:
-                clip = crossfade(self._held(request.seed_features[-1], self.overlap or 1), clip)
+            if index == 0 and request.seed_features is not None and self.model.seed_gesture:
+                clip = crossfade(self._held(request.seed_features[-1], self.overlap), clip)
             if previous is not None:
                 clip = crossfade(previous.slice(offset, previous.num_frames), clip)
                 yield self._output(previous.slice(emitted - previous_start, offset), request, emitted)
                 emitted = start
-            previous, previous_features, previous_start = clip, features, start
+            previous, previous_start = clip, start
             if progress is not None:
                 progress(index + 1, len(starts))
         yield self._output(previous.slice(emitted - previous_start, previous.num_frames), request, emitted)
@@ -281,18 +309,18 @@ class GesturePipeline:
         audio: np.ndarray,
         text: np.ndarray | None,
         request: Request,
-        previous: np.ndarray | None,
+        recent: Recent,
     ) -> np.ndarray:
         """One clip of normalised features (N, J, C)."""
         length = stop - start
         device = self.device
         as_batch = lambda values: torch.from_numpy(np.ascontiguousarray(values))[None].to(device)  # noqa: E731
-        seed_tokens, overlap_values = self._seed(index, request, previous)
+        seed_tokens, overlap_values = self._seed(index, start, request, recent)
         cond = Conditioning(
             audio=as_batch(audio[start:stop]),
             text=None if text is None else as_batch(text[start:stop]),
             emotion=torch.tensor([request.emotion], device=device),
-            speaker=torch.tensor([-1], device=device),
+            speaker=torch.tensor([request.speaker], device=device),
             seed=None if seed_tokens is None else as_batch(seed_tokens),
             seed_mask=None if seed_tokens is None else torch.tensor([True], device=device),
         )
@@ -316,22 +344,19 @@ class GesturePipeline:
         )
         return clip[0].cpu().numpy()
 
-    def _seed(self, index: int, request: Request, previous: np.ndarray | None):
+    def _seed(self, index: int, start: int, request: Request, recent: Recent):
         """(OHGesture's seed condition (S, J, C), or None; EMoG's frames to inpaint at the start, or None).
 
-        OHGesture's seed is the S frames just before the clip, as in training: the seed pose's last
-        frames for the first clip, then the previous clip's frames before the overlap. EMoG fixes its
-        first 4 frames by inpainting: the seed pose's last frames, then the previous clip's last frames.
+        OHGesture's seed is the S frames just before the clip, as a training window's: the seed pose's
+        last frames for the first clip, then the generated frames before ``start``. EMoG fixes the frames
+        it shares with the clips before by inpainting: the seed pose's last 4 frames for the first clip.
         """
         if self.model.seed_gesture:
-            if index == 0:
-                source = request.seed_features
-            else:
-                end = len(previous) - self.overlap
-                source = previous[end - self.seed_frames : end]
+            source = request.seed_features if index == 0 else recent.before(start, self.seed_frames)
             return (None if source is None else _fit_frames(source, self.seed_frames, pad_front=True)), None
-        source = request.seed_features if index == 0 else previous
-        return None, (None if source is None else source[-EMOG_OVERLAP:])
+        if index == 0:
+            return None, (None if request.seed_features is None else request.seed_features[-EMOG_OVERLAP:])
+        return None, recent.after(start)
 
     def _known(
         self, length: int, start: int, stop: int, request: Request, overlap_values: np.ndarray | None
@@ -375,14 +400,44 @@ class GesturePipeline:
         return expand_motion(motion, self.full_skeleton, reference)
 
 
+@dataclass(frozen=True)
+class Recent:
+    """The generated features (T', J, C) of the frames from ``start`` on, the newest clip's where clips
+    overlap: where the next clip's seed (the frames before it) and inpainted overlap come from."""
+
+    features: np.ndarray | None
+    start: int
+
+    def extended(self, clip: np.ndarray, start: int, keep: int) -> Recent:
+        """With ``clip`` (N, J, C) generated from frame ``start`` on; only the last ``keep`` frames."""
+        if self.features is None:
+            joined, first = clip, start
+        else:
+            joined, first = np.concatenate([self.features[: start - self.start], clip]), self.start
+        drop = max(len(joined) - keep, 0)
+        return Recent(joined[drop:], first + drop)
+
+    def before(self, start: int, count: int) -> np.ndarray:
+        """The (up to) ``count`` frames before frame ``start``."""
+        end = start - self.start
+        return self.features[max(end - count, 0) : end]
+
+    def after(self, start: int) -> np.ndarray:
+        """The frames from ``start`` on that are generated already: a clip's overlap with the ones before."""
+        return self.features[start - self.start :]
+
+
 def clip_starts(frames: int, clip: int, overlap: int) -> list[int]:
-    """First frames of the clips covering ``frames``: each clip starts ``clip - overlap`` after the last."""
+    """First frames of the clips covering ``frames``: each clip starts ``clip - overlap`` after the last,
+    but the last one ends with the audio (overlapping the one before by more), so every clip is full."""
     step = clip - overlap
     if step < 1:
         raise OhgestureError(f"clips of {clip} frames cannot overlap by {overlap}")
     starts = [0]
     while starts[-1] + clip < frames:
         starts.append(starts[-1] + step)
+    if len(starts) > 1:
+        starts[-1] = frames - clip
     return starts
 
 

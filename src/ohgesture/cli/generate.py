@@ -24,6 +24,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     text.add_argument("--transcript", type=Path, help="TextGrid, JSON, TSV or plain text transcript")
     text.add_argument("--asr", action="store_true", help="transcribe the speech offline (Whisper tiny.en)")
     parser.add_argument("--emotion", help="emotion name (EMoG: default read from the audio)")
+    parser.add_argument("--speaker", help="speaker of the training data, by name or id (`ohgesture info "
+                                          "CHECKPOINT` lists them; default: the null speaker)")
     parser.add_argument("--emotion-to", help="second emotion to interpolate towards")
     parser.add_argument("--mix", type=float, help="1 = --emotion, 0 = --emotion-to")
     parser.add_argument("--guidance", type=float, default=1.0, help="classifier-free guidance gamma")
@@ -48,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     pipe = GesturePipeline.from_pretrained(args.checkpoint)
     edit = None if args.edit_joints is None else [name.strip() for name in args.edit_joints.split(",")]
     with progress_bar("generate", "clip") as progress:
-        motion = pipe(args.audio, args.transcript, asr=args.asr, emotion=args.emotion,
+        motion = pipe(args.audio, args.transcript, asr=args.asr, emotion=args.emotion, speaker=args.speaker,
                       emotion_to=args.emotion_to, mix=args.mix, guidance=args.guidance, steps=args.steps,
                       sampler=args.sampler, seed=args.seed, seed_bvh=args.seed_bvh, edit_joints=edit,
                       reference=args.reference, progress=progress)

@@ -82,4 +82,6 @@ def folder_summary(path: Path) -> dict[str, object]:
             "fps": f"{config['fps']:g}", "clip": f"{config['clip_frames']} frames",
             "skeleton": f"{len(config['joints'])} of {checkpoint.skeleton.num_joints} joints generated",
             "audio": " + ".join(config["audio_features"]) + (" + text" if config["text"] else ""),
-            "emotions": ", ".join(config["labels"]["names"])}
+            "emotions": ", ".join(config["labels"]["names"]),
+            "speakers": ", ".join(f"{i} {name}" for i, name in enumerate(config.get("speakers") or []))
+            or "none"}
