@@ -48,6 +48,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     os.chmod(temporary, 0o666 & ~_umask())
     try:
         yield Path(temporary)
+        os.chmod(temporary, 0o666 & ~_umask())  # again: some writers (safetensors) recreate the file private
         if _key(path) in _NOT_REPLACED.get():
             _rename_no_replace(Path(temporary), path)
         else:
@@ -59,19 +60,36 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
 
 @contextlib.contextmanager
 def atomic_directory(path: str | os.PathLike) -> Iterator[Path]:
-    """A temporary folder beside ``path`` that follows the umask, removed if the block fails.
+    """Yield a temporary folder beside ``path`` to fill; on success it replaces ``path``, on error it is
+    removed. The folder and its files follow the umask.
 
-    The caller moves it into place (a folder cannot be renamed over a non-empty one in one step).
+    A folder cannot be renamed over a non-empty one, so an existing ``path`` is moved aside first and
+    removed after: for an instant there is no folder at ``path``, but never a half-written one.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"))
-    os.chmod(staging, 0o777 & ~_umask())
     try:
         yield staging
+        for item in staging.rglob("*"):
+            os.chmod(item, (0o777 if item.is_dir() else 0o666) & ~_umask())
+        os.chmod(staging, 0o777 & ~_umask())
+        _swap_into_place(staging, path)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
+
+
+def _swap_into_place(staging: Path, directory: Path) -> None:
+    """Rename ``staging`` to ``directory``; an existing directory is moved aside first, then removed."""
+    if not directory.exists():
+        os.replace(staging, directory)
+        return
+    retired = directory.with_name(f".{directory.name}.old")
+    shutil.rmtree(retired, ignore_errors=True)
+    os.replace(directory, retired)
+    os.replace(staging, directory)
+    shutil.rmtree(retired, ignore_errors=True)
 
 
 def _rename_no_replace(temporary: Path, path: Path) -> None:
@@ -117,3 +135,16 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     with atomic_path(path) as temporary:
         temporary.write_bytes(data)
+
+
+def atomic_save_arrays(path: str | os.PathLike, arrays: dict, metadata: dict[str, str] | None = None) -> None:
+    """Numpy ``arrays`` as a safetensors file, atomically. A write that fails (a full disk) is an
+    :class:`InputFileError`: safetensors reports it as its own error type, not as ``OSError``."""
+    from safetensors import SafetensorError
+    from safetensors.numpy import save_file
+
+    try:
+        with atomic_path(path) as temporary:
+            save_file(arrays, temporary, metadata=metadata)
+    except SafetensorError as error:
+        raise InputFileError(path, f"cannot be written ({error})") from None

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -96,7 +95,6 @@ def save_checkpoint(
         except (OSError, OhgestureError, SafetensorError, RuntimeError) as error:
             # a full disk surfaces as any of these (torch: "PytorchStreamWriter failed writing file")
             raise CheckpointError(directory, f"cannot be written ({_first_line(error)})") from None
-        _swap_into_place(staging, directory)
     return directory
 
 
@@ -184,14 +182,3 @@ def rest_pose(skeleton: Skeleton, fps: float = 30.0) -> Motion:
 def _contiguous(tensors: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     return {name: tensor.detach().cpu().contiguous() for name, tensor in tensors.items()}
 
-
-def _swap_into_place(staging: Path, directory: Path) -> None:
-    """Rename ``staging`` to ``directory``; an existing directory is moved aside first, then removed."""
-    if not directory.exists():
-        os.replace(staging, directory)
-        return
-    retired = directory.with_name(f".{directory.name}.old")
-    shutil.rmtree(retired, ignore_errors=True)
-    os.replace(directory, retired)
-    os.replace(staging, directory)
-    shutil.rmtree(retired, ignore_errors=True)

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import numpy as np
 from safetensors import safe_open
-from safetensors.numpy import load_file, save_file
+from safetensors.numpy import load_file
 
-from ohgesture.atomic import atomic_path
+from ohgesture.atomic import atomic_save_arrays
 
 NORMALIZER = "normalizer.safetensors"
 NORMALIZED = ("motion", "acoustic", "speech")
@@ -49,8 +49,7 @@ def compute_statistics(files: Iterable[Path]) -> dict[str, np.ndarray]:
 
 
 def save_statistics(statistics: dict[str, np.ndarray], folder: Path) -> None:
-    with atomic_path(folder / NORMALIZER) as temporary:
-        save_file(statistics, temporary)
+    atomic_save_arrays(folder / NORMALIZER, statistics)
 
 
 def load_statistics(folder: Path) -> dict[str, np.ndarray]:

@@ -30,9 +30,8 @@ from typing import Any
 
 import numpy as np
 from safetensors import safe_open
-from safetensors.numpy import save_file
 
-from ohgesture.atomic import atomic_path, atomic_write_text
+from ohgesture.atomic import atomic_save_arrays, atomic_write_text
 from ohgesture.checkpoint import rest_pose
 from ohgesture.data.compatibility import setting_changes
 from ohgesture.data.datasets import Corpus, Take, discover, load_motion
@@ -182,8 +181,7 @@ def process_take(take: Take, mirrored: bool, joints: tuple[str, ...] | None, set
         arrays = take_features(take, mirrored, joints, settings)
     except Exception as error:  # any failure of a take's files skips that take, with the reason
         return TakeResult(take, name, reason=f"{type(error).__name__}: {error}")
-    with atomic_path(path) as temporary:
-        save_file(arrays, temporary, metadata={"fingerprint": fingerprint, "take": take.name})
+    atomic_save_arrays(path, arrays, metadata={"fingerprint": fingerprint, "take": take.name})
     return TakeResult(take, name, relative, int(arrays["motion"].shape[0]))
 
 
