@@ -178,15 +178,35 @@ def test_transcript_longer_than_given_audio_is_clipped(data_dir: Path) -> None:
         ("bad.TextGrid", "hello\n", "not a valid TextGrid", None),
         ("bad.TextGrid", "", "not a valid TextGrid", None),
         ("words.txt", "hello there\n", "give the audio", None),
+        ("commas.tsv", "0,0\t0,5\thello\n0,5\t1,0\tthere\n", "decimal comma", 1),
+        ("commas.txt", "0.0 0.5 hello\n0,5 1,0 there\n", "decimal comma", 2),
+        ("bad.tsv", "0.0 0.5 a\n0.5 1.0\n", "no word", 2),
+        ("bad.tsv", "0.0 0.5 a\n0.5 1e9 b\n", "no recording is that long", 2),
+        ("list.json", '[{"text": "a", "start": 0, "end": 1}]', 'needs a "words" list, found a list', None),
+        ("words.json", "hello there", "not valid JSON", 1),
+        ("empty.TextGrid", None, "has no words", None),
+        ("absurd.TextGrid", 1e12, "ends at 1e\\+12 s: no recording is that long", None),
     ],
 )
-def test_bad_transcripts(tmp_path: Path, name: str, content: str, problem: str, line: int | None) -> None:
+def test_bad_transcripts(tmp_path: Path, name: str, content: str | float | None, problem: str,
+                         line: int | None) -> None:
     path = tmp_path / name
-    path.write_text(content)
+    path.write_text(content if isinstance(content, str) else one_tier_textgrid(content))
     with pytest.raises(TranscriptError, match=problem) as caught:
         read_transcript(path)
     assert caught.value.path == path and caught.value.line == line
     assert str(caught.value).startswith(str(path))
+
+
+def one_tier_textgrid(xmax: float | None) -> str:
+    """A long-format TextGrid with one tier "words": a word "hello" ending at ``xmax``, or (None) one
+    empty interval, that is no words at all."""
+    end, label = (2.0, "") if xmax is None else (xmax, "hello")
+    lines = ['File type = "ooTextFile"', 'Object class = "TextGrid"', "", "xmin = 0", f"xmax = {end}",
+             "tiers? <exists>", "size = 1", "item []:", "item [1]:", 'class = "IntervalTier"',
+             'name = "words"', "xmin = 0", f"xmax = {end}", "intervals: size = 1", "intervals [1]:",
+             "xmin = 0", f"xmax = {end}", f'text = "{label}"']
+    return "\n".join(lines) + "\n"
 
 
 def test_truncated_textgrid(data_dir: Path, tmp_path: Path) -> None:
