@@ -224,7 +224,7 @@ def test_training_loss_ignores_padded_frames() -> None:
         first = model.training_loss(x0, cond, schedule, torch.Generator().manual_seed(3))
         second = model.training_loss(changed, cond, schedule, torch.Generator().manual_seed(3))
     torch.testing.assert_close(first["loss"], second["loss"])
-    assert set(first) == {"loss", "huber_x0"}
+    assert set(first) == {"loss", "huber_x0", "geometric"}
 
 
 @pytest.mark.parametrize(("probability", "emotion_matters"), [(0.0, True), (1.0, False)])

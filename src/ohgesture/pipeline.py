@@ -37,6 +37,7 @@ from ohgesture.models.registry import build_model
 from ohgesture.motion import Motion, Representation, decode, encode, expand_motion, read_bvh, resample
 from ohgesture.motion.representation import root_state
 from ohgesture.motion.rotations import quat_slerp
+from ohgesture.motion.smoothing import check_cutoff, smooth_rotations
 from ohgesture.motion.subsets import resolve_joints, subset_motion, subset_skeleton
 from ohgesture.sampling import sample_clip
 
@@ -137,12 +138,17 @@ class GesturePipeline:
 
     # -- generation -------------------------------------------------------------------------------
 
-    def __call__(self, audio, transcript=None, **options) -> Motion:
+    def __call__(self, audio, transcript=None, *, smooth: float | None = None, **options) -> Motion:
         """Gestures for ``audio`` (a path or 16 kHz samples), as long as the audio, on the full skeleton.
 
         Takes the options of :meth:`stream` and :meth:`stream_features`; returns their chunks joined.
+        ``smooth``: a cut-off in Hz for a zero-phase low-pass of the whole motion (``smooth_rotations``;
+        it needs the future frames, so :meth:`stream` has no such option); None leaves the motion as sampled.
         """
-        return concatenate(list(self.stream(audio, transcript, **options)))
+        if smooth is not None:
+            check_cutoff(smooth, self.fps)
+        motion = concatenate(list(self.stream(audio, transcript, **options)))
+        return motion if smooth is None else smooth_rotations(motion, smooth)
 
     def stream(self, audio, transcript=None, *, asr: bool = False, **controls) -> Iterator[Motion]:
         """Yield the motion in chunks as clips finish; together they are exactly a full call's frames.

@@ -34,6 +34,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                                               "hands, arms, or joint names), comma-separated")
     parser.add_argument("--reference", type=Path, help="BVH to edit: the other joints are kept")
     parser.add_argument("--seed", type=int, default=0, help="random seed (same seed, same motion)")
+    parser.add_argument("--smooth", type=float, metavar="HZ",
+                        help="zero-phase low-pass of the rotations at this cut-off (default: off)")
     parser.add_argument("--out", type=Path, required=True, help="output BVH")
     parser.add_argument("--npz", type=Path, help="also write features and joint positions as NPZ")
     parser.add_argument("--video", type=Path, help="also render an MP4 with the speech")
@@ -51,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
         motion = pipe(args.audio, args.transcript, asr=args.asr, emotion=args.emotion,
                       emotion_to=args.emotion_to, mix=args.mix, guidance=args.guidance, steps=args.steps,
                       sampler=args.sampler, seed=args.seed, seed_bvh=args.seed_bvh, edit_joints=edit,
-                      reference=args.reference, progress=progress)
+                      reference=args.reference, smooth=args.smooth, progress=progress)
     write_bvh(motion, args.out)
     if args.npz is not None:
         with atomic_path(args.npz) as temporary, open(temporary, "wb") as file:

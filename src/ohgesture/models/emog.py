@@ -30,6 +30,7 @@ from ohgesture.diffusion import Schedule, predict_x0, q_sample, sample_timesteps
 from ohgesture.errors import ConfigError
 from ohgesture.models.adaln import AdaLN, AdaLNFusionBlock
 from ohgesture.models.embeddings import LabelEmbedding, TimestepEmbedding, bernoulli_drop, sinusoidal
+from ohgesture.models.geometric_loss import geometric_loss
 
 EMOTION_INTEGRATIONS = ("adaln", "cross_attention", "in_context")
 PREDICTIONS = ("eps", "x0", "v")
@@ -59,6 +60,8 @@ class EMoGConfig:
         eps network must match the noise in x_t to the last digit for x0 to come out smooth, which a
         tiny one trained for minutes does not; see docs/models.md). L_mse is on that target.
     drop_emotion: training probability of replacing the emotion by its null embedding (for CFG)
+    velocity_weight, acceleration_weight: weights of the velocity and acceleration losses on x0_hat
+        (``geometric_loss.py``; ours, not the paper's); 0 turns them off
     """
 
     clip_frames: int = 34
@@ -76,6 +79,8 @@ class EMoGConfig:
     lambda_rec: float = 1.0
     prediction: Literal["eps", "x0", "v"] = "eps"
     drop_emotion: float = 0.1
+    velocity_weight: float = 0.0
+    acceleration_weight: float = 0.0
 
     def __post_init__(self) -> None:
         if self.emotion_integration not in EMOTION_INTEGRATIONS:
@@ -311,8 +316,11 @@ class EMoG(nn.Module):
         x0_hat = predict_x0(self.prediction, output, x_t, t, schedule)
         rec = masked_mean(torch.linalg.vector_norm((x0_hat - x0).flatten(2), dim=-1), weights)
         ce = known_label_cross_entropy(self.predict_emotion(cond.audio, cond.frame_mask), cond.emotion)
-        loss = mse + self.config.lambda_rec * rec + ce
-        return {"loss": loss, "mse": mse.detach(), "rec": rec.detach(), "ce": ce.detach()}
+        geometric = geometric_loss(x0_hat, x0, cond.frame_mask, self.config.velocity_weight,
+                                   self.config.acceleration_weight)
+        loss = mse + self.config.lambda_rec * rec + ce + geometric
+        return {"loss": loss, "mse": mse.detach(), "rec": rec.detach(), "ce": ce.detach(),
+                "geometric": geometric.detach()}
 
 
 def hidden_audio(padding: Tensor, window: int | None, leading: int) -> Tensor:

@@ -28,6 +28,7 @@ from ohgesture.conditioning import Conditioning
 from ohgesture.diffusion import Schedule, q_sample, sample_timesteps
 from ohgesture.errors import ConfigError
 from ohgesture.models.embeddings import LabelEmbedding, TimestepEmbedding, bernoulli_drop
+from ohgesture.models.geometric_loss import geometric_loss
 from ohgesture.models.layers import LocalAttention, RotaryEncoderLayer, visible_keys
 
 
@@ -42,6 +43,8 @@ class OHGestureConfig:
     audio_dim, text_dim: widths of the per-frame audio and text projections (equal: text is added to audio)
     drop_seed, drop_emotion: training probabilities of replacing each by its null embedding (CFG)
     seed_frames: frames of the seed gesture (the last frames of the previous clip)
+    velocity_weight, acceleration_weight: weights of the velocity and acceleration losses on x0_hat
+        (``geometric_loss.py``; ours, not the thesis'); 0 turns them off
     """
 
     latent: int = 256
@@ -57,6 +60,8 @@ class OHGestureConfig:
     drop_seed: float = 0.1
     drop_emotion: float = 0.1
     seed_frames: int = 8
+    velocity_weight: float = 0.0
+    acceleration_weight: float = 0.0
 
     def __post_init__(self) -> None:
         if self.emotion_dim + self.seed_dim != self.latent:
@@ -199,7 +204,9 @@ class OHGesture(nn.Module):
         )
         x0_hat = self(x_t, schedule.timesteps.to(x0.device)[step], dropped)
         loss = masked_huber(x0_hat, x0, cond.frame_mask)
-        return {"loss": loss, "huber_x0": loss.detach()}
+        geometric = geometric_loss(x0_hat, x0, cond.frame_mask, self.config.velocity_weight,
+                                   self.config.acceleration_weight)
+        return {"loss": loss + geometric, "huber_x0": loss.detach(), "geometric": geometric.detach()}
 
 
 def joined(given: Tensor | None, drop: Tensor) -> Tensor:
