@@ -8,7 +8,8 @@ first seconds); mean joint speed. Each figure is the mean over ``--samples`` gen
 
 Run: .venv/bin/python benchmarks/heldout_zeggs.py --work /tmp/heldout --minutes 4 [KEY=VALUE ...]
      (``--smooth HZ`` also scores the same samples after the rotation low-pass; ``--reuse`` skips
-     preprocessing and training when the run folder exists)
+     preprocessing and training when the run folder exists; ``--figure F.png`` plots the speed and
+     onset curves)
 """
 
 from __future__ import annotations
@@ -25,7 +26,13 @@ from common import REPO_ROOT, data_dir, machine_line
 from ohgesture import read_bvh
 from ohgesture.cli import main
 from ohgesture.features.audio import load_audio
-from ohgesture.metrics import mean_acceleration, mean_jerk, mean_speed, speed_onset_correlation
+from ohgesture.metrics import (
+    mean_acceleration,
+    mean_jerk,
+    mean_speed,
+    plot_speed_and_onsets,
+    speed_onset_correlation,
+)
 from ohgesture.motion import Motion, resample, write_bvh
 from ohgesture.motion.smoothing import smooth_rotations
 from ohgesture.pipeline import GesturePipeline
@@ -112,6 +119,7 @@ def main_script() -> None:
     parser.add_argument("--ddim", type=int, default=25)
     parser.add_argument("--smooth", type=float, action="append", default=[], help="cut-off (Hz) to try")
     parser.add_argument("--reuse", action="store_true")
+    parser.add_argument("--figure", type=Path, help="PNG of speed and onset curves, true vs generated")
     parser.add_argument("overrides", nargs="*")
     args = parser.parse_args()
     print(f"# heldout_zeggs: {machine_line()}, config {args.config} {' '.join(args.overrides)}")
@@ -129,6 +137,13 @@ def main_script() -> None:
         smoothed = [smooth_rotations(m, cutoff) for m in motions]
         results[f"smooth {cutoff:g} Hz"] = summary(
             [judge(m.global_positions(), audio, others) for m in smoothed], truth)
+    if args.figure is not None:
+        curves = {"true motion": true_motion.global_positions(),
+                  "generated (seed 0)": motions[0].global_positions()}
+        for cutoff in args.smooth[:1]:
+            smoothed = smooth_rotations(motions[0], cutoff)
+            curves[f"generated, --smooth {cutoff:g}"] = smoothed.global_positions()
+        plot_speed_and_onsets(curves, FPS, audio, SR, args.figure)
     state = json.loads((checkpoint.parent / "losses.json").read_text()) if (
         checkpoint.parent / "losses.json").exists() else []
     print(f"trained steps: {len(state)}; total {time.perf_counter() - started:.0f} s")

@@ -16,6 +16,7 @@ from ohgesture.metrics import (
     mean_jerk,
     smoothness_ratio,
 )
+from ohgesture.metrics.plots import plot_speed_and_onsets
 from ohgesture.motion.resample import resample
 
 
@@ -93,6 +94,19 @@ def test_real_zeggs_take_scores_depend_on_the_stated_frame_rate(data_dir):
     assert 300 < at_20 < 0.8 * at_30 < 1000
     jerk_30 = mean_jerk(motion.global_positions(), 30.0)
     assert jerk_30 > at_30 * 10  # jerk weighs the tremor yet more (per second, one more factor of ~fps)
+
+
+def test_speed_and_onset_curves_are_one_png(tmp_path):
+    from matplotlib.image import imread
+
+    fps, sr = 20.0, 16000
+    audio = np.random.default_rng(0).standard_normal(3 * sr).astype(np.float32) * 0.1
+    path = plot_speed_and_onsets({"true": circle(5.0, 2.0, 60, fps), "generated": circle(5.0, 3.0, 60, fps)},
+                                 fps, audio, sr, tmp_path / "curves.png")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and imread(path).ndim == 3
+    assert [p.name for p in tmp_path.iterdir()] == ["curves.png"]
+    with pytest.raises(MetricError, match="no motion"):
+        plot_speed_and_onsets({}, fps, audio, sr, tmp_path / "none.png")
 
 
 def test_bad_input_is_one_clear_error():

@@ -35,7 +35,7 @@ from ohgesture.metrics.fgd import (
     windows_of,
 )
 from ohgesture.metrics.frechet import frechet_distance
-from ohgesture.metrics.plots import plot_beat_alignment, plot_speed_profiles, plot_tsne
+from ohgesture.metrics.plots import plot_beat_alignment, plot_speed_and_onsets, plot_speed_profiles, plot_tsne
 from ohgesture.metrics.smoothness import (
     acceleration_per_joint,
     jerk_per_joint,
@@ -75,6 +75,7 @@ __all__ = [
     "noise_baseline",
     "onset_envelope",
     "plot_beat_alignment",
+    "plot_speed_and_onsets",
     "plot_speed_profiles",
     "plot_tsne",
     "random_clip_baseline",

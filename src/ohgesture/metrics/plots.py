@@ -1,5 +1,6 @@
 """The figures people look at beside the numbers: a t-SNE of motion windows by emotion (as EMoG's
-Figure 4), beat alignment over time, and per-joint speed profiles. PNG files, written atomically."""
+Figure 4), beat alignment over time, per-joint speed profiles, and speed against the speech's onsets.
+PNG files, written atomically."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from matplotlib.figure import Figure
 from sklearn.manifold import TSNE
 
 from ohgesture.atomic import atomic_path
-from ohgesture.metrics.beat_align import joint_speeds
+from ohgesture.metrics.beat_align import joint_speeds, mean_speed, onset_envelope
 from ohgesture.metrics.errors import MetricError, finite_array
 
 DPI = 120
@@ -77,6 +78,27 @@ def plot_speed_profiles(positions, fps: float, joint_names: Sequence[str], path:
     axes.set_yticks(range(len(joint_names)), joint_names, fontsize=5 if len(joint_names) > 30 else 8)
     axes.set(xlabel="time (s)", title="joint speed")
     figure.colorbar(image, ax=axes, label="units per second")
+    return _save(figure, path)
+
+
+def plot_speed_and_onsets(motions: dict[str, np.ndarray], fps: float, audio, sr: int,
+                          path: str | os.PathLike) -> Path:
+    """Mean joint speed over time of each motion's positions (T, J, 3) (e.g. "true", "generated") on
+    one axis, and the speech's onset-strength envelope below it, on a shared time axis: the curves that
+    :func:`speed_onset_correlation` correlates, and the acceleration a jittery motion shows."""
+    if not motions:
+        raise MetricError("no motion to plot")
+    curves = {name: mean_speed(positions, fps) for name, positions in motions.items()}  # (T,) each
+    times, strength = onset_envelope(audio, sr, fps)
+    seconds = max(len(c) for c in curves.values()) / fps
+    figure = Figure(figsize=(float(np.clip(seconds / 1.5, 6.0, 14.0)), 4.5))
+    speed_axes, onset_axes = figure.subplots(2, 1, sharex=True, height_ratios=(2, 1))
+    for name, curve in curves.items():
+        speed_axes.plot(np.arange(len(curve)) / fps, curve, linewidth=1, label=name)
+    speed_axes.set(ylabel="mean joint speed (units/s)", xlim=(0, seconds))
+    speed_axes.legend(loc="upper right", fontsize="small")
+    onset_axes.plot(times, strength, color="tab:gray", linewidth=1)
+    onset_axes.set(xlabel="time (s)", ylabel="onset strength")
     return _save(figure, path)
 
 
