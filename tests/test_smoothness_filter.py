@@ -3,14 +3,25 @@ a slerp on its great circle, and is reached from the pipeline and `generate --sm
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
+import soundfile
 from scipy.spatial.transform import Rotation
 
+from ohgesture.cli import main
+from ohgesture.config import load_config
+from ohgesture.data.preprocess import PreprocessSettings, preprocess
+from ohgesture.data.synthetic import synthesize_take, write_corpus
 from ohgesture.errors import OhgestureError
 from ohgesture.metrics import mean_acceleration
-from ohgesture.motion import Motion, Skeleton
+from ohgesture.motion import Motion, Skeleton, read_bvh
 from ohgesture.motion.smoothing import smooth_rotations
+from ohgesture.train import Trainer
+from ohgesture.training_config import TrainConfig
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 FPS = 20.0
 
@@ -81,3 +92,25 @@ def test_the_cut_off_must_lie_below_half_the_frame_rate():
     for cutoff in (0.0, -1.0, 10.0, 25.0):
         with pytest.raises(OhgestureError, match="between 0 and 10 Hz"):
             smooth_rotations(motion, cutoff)
+
+
+def test_generate_smooth_low_passes_the_written_motion(tmp_path, capsys):
+    write_corpus(tmp_path / "corpus", takes=4, seconds=6, seed=3)
+    preprocess("folder", tmp_path / "corpus", tmp_path / "cache",
+               PreprocessSettings(fps=15.0, speech_encoder=None, text=False))
+    config = load_config(TrainConfig, CONFIGS / "ohgesture_tiny.yaml",
+                         ["train.steps=10", "train.batch_size=4"])
+    Trainer(config, tmp_path / "cache", tmp_path / "run").fit()
+    soundfile.write(tmp_path / "talk.wav", synthesize_take(5, seconds=4.0, seed=1).audio, 16000)
+    args = ["generate", "--checkpoint", str(tmp_path / "run" / "checkpoint"),
+            "--audio", str(tmp_path / "talk.wav"), "--steps", "3"]
+    assert main([*args, "--out", str(tmp_path / "raw.bvh")]) == 0
+    assert main([*args, "--smooth", "2", "--out", str(tmp_path / "smooth.bvh")]) == 0
+    raw, smoothed = read_bvh(tmp_path / "raw.bvh"), read_bvh(tmp_path / "smooth.bvh")
+    assert smoothed.num_frames == raw.num_frames
+    expected = smooth_rotations(raw, 2.0).global_positions()
+    assert np.abs(smoothed.global_positions() - expected).max() < 1e-2  # the BVH's printed precision
+    assert mean_acceleration(expected, 15.0) < mean_acceleration(raw.global_positions(), 15.0)
+    capsys.readouterr()
+    assert main([*args, "--smooth", "7.5", "--out", str(tmp_path / "bad.bvh")]) == 2
+    assert "between 0 and 7.5 Hz" in capsys.readouterr().err and not (tmp_path / "bad.bvh").exists()
