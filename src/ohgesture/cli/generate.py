@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ohgesture.atomic import atomic_path
-from ohgesture.cli.options import COUNT, FINITE, FRACTION, NATURAL
+from ohgesture.cli.options import COUNT, FINITE, FRACTION, NATURAL, POSITIVE
 from ohgesture.cli.outputs import claim_outputs, progress_bar
 from ohgesture.pipeline import GesturePipeline
 
@@ -36,6 +36,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                                               "hands, arms, or joint names), comma-separated")
     parser.add_argument("--reference", type=Path, help="BVH to edit: the other joints are kept")
     parser.add_argument("--seed", type=NATURAL, default=0, help="random seed (same seed, same motion)")
+    parser.add_argument("--smooth", type=POSITIVE, metavar="HZ",
+                        help="zero-phase low-pass of the rotations at this cut-off (default: off)")
     parser.add_argument("--out", type=Path, required=True,
                         help="output motion: .bvh, .glb (glTF with a mannequin) or .fbx (through Blender)")
     parser.add_argument("--rig", metavar="PRESET|RIG", help="retarget onto a rig file (BVH, GLB) or a preset "
@@ -61,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
         motion = pipe(args.audio, args.transcript, asr=args.asr, emotion=args.emotion, speaker=args.speaker,
                       emotion_to=args.emotion_to, mix=args.mix, guidance=args.guidance, steps=args.steps,
                       sampler=args.sampler, seed=args.seed, seed_bvh=args.seed_bvh, edit_joints=edit,
-                      reference=args.reference, progress=progress)
+                      reference=args.reference, smooth=args.smooth, progress=progress)
     if rig is not None:
         motion = retarget(motion, rig)
     write_motion(motion, args.out)
