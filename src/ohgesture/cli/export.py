@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ohgesture.cli.outputs import refuse_existing
+from ohgesture.cli.outputs import claim_outputs
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -27,8 +27,8 @@ def run(args: argparse.Namespace) -> int:
     from ohgesture.export.formats import check_output, read_motion, write_motion
 
     check_output(args.out, {".glb": "binary glTF 2.0", ".fbx": "FBX, through Blender"})
+    claim_outputs({"--out": args.out}, args.force, inputs={"MOTION": args.motion})
     motion = read_motion(args.motion)
-    refuse_existing(args.out, args.force)
     write_motion(motion, args.out, units=args.units, mesh=args.mesh)
     size = args.out.stat().st_size / 1e6
     print(f"{motion.num_frames} frames ({motion.duration:.2f} s), {size:.1f} MB -> {args.out}")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ohgesture.cli.outputs import refuse_existing
+from ohgesture.cli.outputs import claim_outputs
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -26,10 +26,10 @@ def run(args: argparse.Namespace) -> int:
     from ohgesture.export.retarget import load_rig, retarget
 
     check_output(args.out)
+    claim_outputs({"--out": args.out}, args.force, inputs={"MOTION": args.motion, "--to": Path(args.to)})
     rig = load_rig(args.to)
     motion = read_motion(args.motion)
     moved = retarget(motion, rig, report=print)
-    refuse_existing(args.out, args.force)
     write_motion(moved, args.out)
     print(f"{moved.num_frames} frames on {rig.name} ({moved.skeleton.num_joints} joints) -> {args.out}")
     return 0
