@@ -204,7 +204,10 @@ def test_guidance_through_the_model(model: EMoG):
     def unconditional(x_t, t_):
         return model(x_t, t_, cond.null())
 
-    torch.testing.assert_close(cfg(conditional, unconditional, gamma=1.0)(x, t), conditional(x, t))
+    by_hand = 2.5 * conditional(x, t) - 1.5 * unconditional(x, t)  # Eq. 1.9 with gamma 2.5
+    torch.testing.assert_close(cfg(conditional, unconditional, gamma=2.5)(x, t), by_hand)
+    torch.testing.assert_close(cfg(conditional, unconditional, gamma=0.0)(x, t), unconditional(x, t))
+    assert (by_hand - conditional(x, t)).abs().max() > 1e-3  # the null branch differs
     pair = Conditioning.concat(cond, cond.null())
     torch.testing.assert_close(
         cfg_batched(model, pair, gamma=2.5)(x, t), cfg(conditional, unconditional, gamma=2.5)(x, t),
@@ -270,6 +273,46 @@ def test_emotion_dropout_follows_its_probability():
         other = cond.with_emotion((cond.emotion + 1) % EMOTIONS)
         second = model.training_loss(x0, other, SCHEDULE, torch.Generator().manual_seed(3))
         assert bool((first["mse"] - second["mse"]).abs() > 1e-6) == label_matters
+
+
+def test_speaker_dropout_follows_its_probability():
+    """With drop probability 1 every sample is denoised as the null speaker, so the speaker cannot
+    matter to the denoising terms; with 0 it does."""
+    x0, cond = batch(4)
+    for probability, speaker_matters in ((1.0, False), (0.0, True)):
+        model = trained(tiny(drop_speaker=probability), steps=2).train()
+        first = model.training_loss(x0, cond, SCHEDULE, torch.Generator().manual_seed(3))
+        other = replace(cond, speaker=(cond.speaker + 1) % SPEAKERS)
+        second = model.training_loss(x0, other, SCHEDULE, torch.Generator().manual_seed(3))
+        assert bool((first["mse"] - second["mse"]).abs() > 1e-6) == speaker_matters
+
+
+def test_training_reaches_the_null_speaker_row():
+    """Generation for an unknown speaker uses the table's null row: training must give it a gradient
+    (with the default drop probability 0.1, a batch of 64 drops some speakers)."""
+    model = trained(tiny(), steps=1).train()
+    assert model.config.drop_speaker == 0.1
+    model.zero_grad()
+    x0, cond = batch(64)
+    model.training_loss(x0, cond, SCHEDULE, torch.Generator().manual_seed(0))["loss"].backward()
+    rows = model.speaker.table.weight.grad.abs().sum(-1)  # (speakers + 1,)
+    assert (rows > 0).all()
+
+
+@pytest.mark.parametrize("prediction", PREDICTIONS)
+def test_under_bf16_autocast_the_output_and_the_losses_stay_float32(prediction: str):
+    """The output head (final AdaLN and projection) runs in float32: eps leaves the network with
+    float32 precision, and L_rec (which multiplies eps errors by up to ~157) under CPU bf16 autocast
+    stays within 2 % of the float32 loss, L_mse within 2 %."""
+    model = trained(tiny(prediction=prediction), steps=3).train()
+    x0, cond = batch(16)
+    exact = model.training_loss(x0, cond, SCHEDULE, torch.Generator().manual_seed(4))
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        assert model(x0, steps(16), cond).dtype == torch.float32
+        mixed = model.training_loss(x0, cond, SCHEDULE, torch.Generator().manual_seed(4))
+    for part in ("mse", "rec", "loss"):
+        assert mixed[part].dtype == torch.float32
+        torch.testing.assert_close(mixed[part], exact[part], rtol=0.02, atol=0)
 
 
 def fit(model: EMoG, x0: torch.Tensor, cond: Conditioning, steps: int, lr: float) -> list[dict[str, float]]:

@@ -127,15 +127,19 @@ def test_dropping_is_per_sample() -> None:
     torch.testing.assert_close(partly[0], null[0])
 
 
-def test_guidance_with_gamma_one_is_the_conditional_model() -> None:
+def test_guidance_extrapolates_away_from_the_null_seed_and_emotion() -> None:
+    """Eq. 1.9 by hand: gamma G(c) + (1 - gamma) G(c_null), c_null = [null, null, a, v] (the speech
+    and text kept, so changing them changes the null branch too)."""
     model = tiny_model().eval()
     x_t, t = noisy(2, 15)
     cond = condition(2, 15)
-    guided = cfg(lambda x, s: model(x, s, cond), lambda x, s: model(x, s, cond.null()), gamma=1.0)
+    both = replace(cond, drop_seed=everyone(2), drop_emotion=everyone(2))
     with torch.no_grad():
-        torch.testing.assert_close(guided(x_t, t), model(x_t, t, cond), rtol=0, atol=0)
-        stronger = cfg(lambda x, s: model(x, s, cond), lambda x, s: model(x, s, cond.null()), gamma=3.0)
-        assert not torch.allclose(stronger(x_t, t), model(x_t, t, cond), atol=1e-4)
+        guided = cfg(lambda x, s: model(x, s, cond), lambda x, s: model(x, s, cond.null()), gamma=3.0)
+        torch.testing.assert_close(guided(x_t, t), 3 * model(x_t, t, cond) - 2 * model(x_t, t, both))
+        assert not torch.allclose(guided(x_t, t), model(x_t, t, cond), atol=1e-4)
+        other_speech = replace(cond, audio=torch.randn_like(cond.audio)).null()
+        assert not torch.allclose(model(x_t, t, other_speech), model(x_t, t, cond.null()), atol=1e-4)
 
 
 def test_eval_mode_is_deterministic_and_training_mode_uses_dropout() -> None:
@@ -241,6 +245,54 @@ def test_training_drops_emotion_with_its_probability(probability: float, emotion
             for e in (0, 3)
         ]  # fmt: skip
     assert (losses[0] != losses[1]).item() == emotion_matters
+
+
+@pytest.mark.parametrize(("probability", "conditions_matter"), [(0.0, True), (1.0, False)])
+def test_training_drops_seed_and_emotion_together_with_drop_both(probability, conditions_matter) -> None:
+    """drop_both trains the unconditional branch c_null itself: at 1 neither seed nor emotion matters
+    to the loss (all samples denoised as c_null), while the independent drops are off."""
+    config = replace(TINY, drop_emotion=0.0, drop_seed=0.0, drop_both=probability)
+    model = tiny_model(config=config).eval()
+    schedule = make_schedule("cosine", 1000)
+    x0, _ = noisy(4, 8)
+    cond = condition(4, 8)
+    other = replace(cond.with_emotion((cond.emotion + 1) % EMOTIONS), seed=torch.randn_like(cond.seed))
+    with torch.no_grad():
+        first, second = (model.training_loss(x0, c, schedule, torch.Generator().manual_seed(5))["loss"]
+                         for c in (cond, other))
+    assert bool(first != second) == conditions_matter
+
+
+def test_the_default_drops_train_the_null_branch_in_about_a_fifth_of_the_samples() -> None:
+    """0.1 joint + 0.1 x 0.1 independent: P(both dropped) = 1 - 0.9 x 0.99 = 0.109 (0.01 without the
+    joint drop), seen as the share of samples denoised exactly as c_null."""
+    model = tiny_model().eval()
+    assert (model.config.drop_seed, model.config.drop_emotion, model.config.drop_both) == (0.1, 0.1, 0.1)
+    schedule = make_schedule("cosine", 1000)
+    x0, _ = noisy(1, 6)
+    cond = condition(1, 6)
+    null_losses = 0
+    with torch.no_grad():
+        for draw in range(400):
+            losses = [model.training_loss(x0, c, schedule, torch.Generator().manual_seed(draw))["loss"]
+                      for c in (cond, cond.null())]
+            null_losses += bool(losses[0] == losses[1])
+    assert 0.07 < null_losses / 400 < 0.15
+
+
+def test_under_bf16_autocast_the_output_and_the_loss_stay_float32() -> None:
+    """The last norm and the output projection run in float32: the x0 estimate leaves the network with
+    float32 precision, and the Huber loss under CPU bf16 autocast is within 2 % of the float32 one."""
+    model = tiny_model().train()
+    schedule = make_schedule("cosine", 1000)
+    x0, t = noisy(8, 12)
+    cond = condition(8, 12)
+    exact = model.training_loss(x0, cond, schedule, torch.Generator().manual_seed(2))["loss"]
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        assert model(x0, t, cond).dtype == torch.float32
+        mixed = model.training_loss(x0, cond, schedule, torch.Generator().manual_seed(2))["loss"]
+    assert mixed.dtype == torch.float32
+    torch.testing.assert_close(mixed, exact, rtol=0.02, atol=0)
 
 
 def test_gradients_reach_every_parameter() -> None:

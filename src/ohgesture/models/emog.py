@@ -30,6 +30,7 @@ from ohgesture.diffusion import Schedule, predict_x0, q_sample, sample_timesteps
 from ohgesture.errors import ConfigError
 from ohgesture.models.adaln import AdaLN, AdaLNFusionBlock
 from ohgesture.models.embeddings import LabelEmbedding, TimestepEmbedding, bernoulli_drop, sinusoidal
+from ohgesture.models.layers import full_precision
 
 EMOTION_INTEGRATIONS = ("adaln", "cross_attention", "in_context")
 PREDICTIONS = ("eps", "x0", "v")
@@ -59,6 +60,9 @@ class EMoGConfig:
         eps network must match the noise in x_t to the last digit for x0 to come out smooth, which a
         tiny one trained for minutes does not; see docs/models.md). L_mse is on that target.
     drop_emotion: training probability of replacing the emotion by its null embedding (for CFG)
+    drop_speaker: training probability of replacing the speaker by its null embedding: generation for
+        an unknown speaker uses that row, which would otherwise never be trained (ours; the paper
+        samples with a known speaker)
     """
 
     clip_frames: int = 34
@@ -76,6 +80,7 @@ class EMoGConfig:
     lambda_rec: float = 1.0
     prediction: Literal["eps", "x0", "v"] = "eps"
     drop_emotion: float = 0.1
+    drop_speaker: float = 0.1
 
     def __post_init__(self) -> None:
         if self.emotion_integration not in EMOTION_INTEGRATIONS:
@@ -89,7 +94,7 @@ class EMoGConfig:
         for name in ("joint_dim", "temporal_dim"):
             if getattr(self, name) % self.heads:
                 raise ConfigError(f"{name} {getattr(self, name)} must split into {self.heads} heads")
-        for name in ("dropout", "drop_emotion"):
+        for name in ("dropout", "drop_emotion", "drop_speaker"):
             if not 0 <= getattr(self, name) <= 1:
                 raise ConfigError(f"{name} must be a probability in [0, 1], got {getattr(self, name)}")
         if self.prediction not in PREDICTIONS:
@@ -214,8 +219,12 @@ class EMoG(nn.Module):
             context = context + emotion
         h = self.frames(x, padding) + self.correlation(self.joints(x))[:, None]  # (B, N', W)
         h = self.fused(h, context, emotion, self.timed(speech), padding)
-        output = self.decode(self.final_norm(h, context))  # (B, N', J*C)
+        output = full_precision(self.output_head, h, context)  # (B, N', J*C), float32 under autocast
         return output.reshape(*x.shape)[:, :frames]
+
+    def output_head(self, h: Tensor, context: Tensor) -> Tensor:
+        """The final AdaLN and the linear map to the joint channels: (B, N, W), (B, W) -> (B, N, J*C)."""
+        return self.decode(self.final_norm(h, context))
 
     @staticmethod
     def timed(speech: Tensor) -> Tensor:
@@ -294,7 +303,8 @@ class EMoG(nn.Module):
             20 000 for the cosine one, so eps EMoG belongs on the linear schedule of DDPM, as in the paper.
         L_ce: cross-entropy of the classifier against the emotion labels (Eq. 10), on the samples whose
             label is known. The emotion is dropped to its null embedding with ``config.drop_emotion``
-            (on top of ``cond.drop_emotion``); the classifier still learns from those samples.
+            (on top of ``cond.drop_emotion``); the classifier still learns from those samples. The
+            speaker is dropped to its null (id -1) with ``config.drop_speaker``.
         """
         batch, device = x0.shape[0], x0.device
         t = sample_timesteps(batch, schedule.num_steps, generator, device)
@@ -303,7 +313,10 @@ class EMoG(nn.Module):
         drop = bernoulli_drop(batch, self.config.drop_emotion, device, generator)
         if cond.drop_emotion is not None:
             drop = drop | cond.drop_emotion
-        output = self(x_t, schedule.timesteps.to(device)[t], replace(cond, drop_emotion=drop))
+        no_speaker = bernoulli_drop(batch, self.config.drop_speaker, device, generator)
+        speaker = torch.where(no_speaker, -1, cond.speaker)
+        dropped = replace(cond, drop_emotion=drop, speaker=speaker)
+        output = self(x_t, schedule.timesteps.to(device)[t], dropped)
 
         weights = valid_frames(cond.frame_mask, x0).to(x0.dtype)  # (B, N)
         target = training_target(self.prediction, x0, noise, t, schedule)

@@ -28,6 +28,23 @@ def rotary(x: Tensor, positions: Tensor, base: float = 10000.0) -> Tensor:
     return torch.cat([first * cos - second * sin, first * sin + second * cos], dim=-1)
 
 
+def full_precision(module: nn.Module, *inputs: Tensor) -> Tensor:
+    """``module(*inputs)`` in float32 with autocast off. For the output head (final norm and
+    projection): under bf16 autocast the output would keep bf16's 3 significant digits, and an eps
+    model's x0 = (x_t - sqrt(1 - abar) eps) / sqrt(abar) (EMoG Eq. 7) multiplies that rounding error
+    by up to ~157 at the noisiest steps of the linear schedule, in L_rec and at sampling."""
+    with torch.autocast(inputs[0].device.type, enabled=False):
+        return module(*(x.float() for x in inputs))
+
+
+class Float32LayerNorm(nn.LayerNorm):
+    """A LayerNorm that normalises in float32 under autocast, as CUDA autocast does for LayerNorm
+    (CPU autocast would keep bf16): the post-norm of the last encoder layer is the output head's."""
+
+    def forward(self, x: Tensor) -> Tensor:
+        return full_precision(super().forward, x)
+
+
 def band_mask(length: int, window: int, device: torch.device | None = None) -> Tensor:
     """(L, L) bool, True where ``|i - j| <= window // 2``: each frame sees the ``window`` frames centred
     on it (fewer at the ends), whatever the length."""
@@ -106,8 +123,8 @@ class RotaryEncoderLayer(nn.Module):
             nn.Dropout(dropout),
             nn.Linear(feedforward, width),
         )
-        self.norm_attention = nn.LayerNorm(width)
-        self.norm_feedforward = nn.LayerNorm(width)
+        self.norm_attention = Float32LayerNorm(width)
+        self.norm_feedforward = Float32LayerNorm(width)
         self.dropout = nn.Dropout(dropout)
 
     def forward(self, x: Tensor, positions: Tensor, mask: Tensor | None = None) -> Tensor:  # (B, L, W)

@@ -28,7 +28,7 @@ from ohgesture.conditioning import Conditioning
 from ohgesture.diffusion import Schedule, q_sample, sample_timesteps
 from ohgesture.errors import ConfigError
 from ohgesture.models.embeddings import LabelEmbedding, TimestepEmbedding, bernoulli_drop
-from ohgesture.models.layers import LocalAttention, RotaryEncoderLayer, visible_keys
+from ohgesture.models.layers import LocalAttention, RotaryEncoderLayer, full_precision, visible_keys
 
 
 @dataclass(frozen=True)
@@ -41,6 +41,9 @@ class OHGestureConfig:
     emotion_dim, seed_dim: widths of the emotion and seed parts of the global token; they sum to latent
     audio_dim, text_dim: widths of the per-frame audio and text projections (equal: text is added to audio)
     drop_seed, drop_emotion: training probabilities of replacing each by its null embedding (CFG)
+    drop_both: training probability of dropping seed and emotion together, on top of the independent
+        drops: the unconditional branch ``c_null`` that guidance subtracts (Eq. 1.9) would otherwise be
+        trained on only drop_seed * drop_emotion (1 %) of the samples
     seed_frames: frames of the seed gesture (the last frames of the previous clip)
     """
 
@@ -56,6 +59,7 @@ class OHGestureConfig:
     text_dim: int = 64
     drop_seed: float = 0.1
     drop_emotion: float = 0.1
+    drop_both: float = 0.1
     seed_frames: int = 8
 
     def __post_init__(self) -> None:
@@ -66,6 +70,9 @@ class OHGestureConfig:
             raise ConfigError(f"text_dim {self.text_dim} != audio_dim {self.audio_dim}; they must match")
         if self.window < 1 or self.window % 2 == 0:
             raise ConfigError(f"window must be a positive odd number of frames, got {self.window}")
+        for name in ("drop_seed", "drop_emotion", "drop_both"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise ConfigError(f"{name} must be a probability in [0, 1], got {getattr(self, name)}")
         if self.latent % self.heads or (self.latent // self.heads) % 2:
             raise ConfigError(f"latent {self.latent} must split into {self.heads} heads of even size")
 
@@ -126,7 +133,7 @@ class OHGesture(nn.Module):
         mask = self.encoder_mask(cond.frame_mask, frames + 1)
         for layer in self.encoder:
             tokens = layer(tokens, positions, mask)
-        return self.decode(tokens[:, 1:]).view_as(x_t)
+        return full_precision(self.decode, tokens[:, 1:]).view_as(x_t)  # float32 under autocast
 
     def global_token(self, t: Tensor, cond: Conditioning) -> Tensor:
         """z_tk = timestep embedding + [emotion (64), seed (192)], (B, W)."""
@@ -180,22 +187,23 @@ class OHGesture(nn.Module):
         self, x0: Tensor, cond: Conditioning, schedule: Schedule, generator: torch.Generator | None = None
     ) -> dict[str, Tensor]:
         """One step of Algorithm 3, read as standard classifier-free training: t uniform, x_t = q_sample,
-        seed and emotion each dropped to their null embeddings with probability 0.1 (independently, on
-        top of any drops already in ``cond``), one forward pass, Huber loss on x0 (masked by
-        ``cond.frame_mask``). The gamma combination is applied at sampling time (Eq. 1.9)."""
+        seed and emotion each dropped to their null embeddings with probability 0.1 (independently),
+        both together with ``drop_both`` (all on top of any drops already in ``cond``), one forward
+        pass, Huber loss on x0 (masked by ``cond.frame_mask``). The gamma combination is applied at
+        sampling time (Eq. 1.9)."""
         draw_on = generator.device if generator is not None else x0.device
         batch = x0.shape[0]
         step = sample_timesteps(batch, schedule.num_steps, generator, draw_on).to(x0.device)
         noise = torch.randn(x0.shape, generator=generator, device=draw_on).to(x0)
         x_t = q_sample(schedule, x0, step, noise)
-        drop_seed, drop_emotion = (
+        drop_seed, drop_emotion, drop_both = (
             bernoulli_drop(batch, p, draw_on, generator).to(x0.device)
-            for p in (self.config.drop_seed, self.config.drop_emotion)
+            for p in (self.config.drop_seed, self.config.drop_emotion, self.config.drop_both)
         )
         dropped = replace(
             cond,
-            drop_seed=joined(cond.drop_seed, drop_seed),
-            drop_emotion=joined(cond.drop_emotion, drop_emotion),
+            drop_seed=joined(cond.drop_seed, drop_seed | drop_both),
+            drop_emotion=joined(cond.drop_emotion, drop_emotion | drop_both),
         )
         x0_hat = self(x_t, schedule.timesteps.to(x0.device)[step], dropped)
         loss = masked_huber(x0_hat, x0, cond.frame_mask)
