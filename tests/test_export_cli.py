@@ -16,6 +16,7 @@ from ohgesture import read_bvh, write_bvh
 from ohgesture.cli import main
 from ohgesture.export import read_gltf
 from ohgesture.export.fbx import blender_available
+from ohgesture.motion import read_smplx_npz
 
 WAVE = REPO / "examples" / "wave.bvh"
 BLENDER_READER = REPO / "tests" / "blender_read_fbx.py"
@@ -88,3 +89,13 @@ def test_export_bad_input_is_one_line_and_leaves_nothing(tmp_path, capsys, probl
     if problem == "suffix":
         assert ".glb (binary glTF 2.0), .fbx" in message
     assert sorted(p.name for p in tmp_path.rglob("*")) == before
+
+
+def test_export_reads_beat2_smplx_parameters_and_gltf(data_dir, tmp_path):
+    npz = data_dir / "beat" / "2_scott_0_1_1_beat2_smplx.npz"
+    out, again = tmp_path / "beat2.glb", tmp_path / "again.glb"
+    assert main(["export", str(npz), "--out", str(out)]) == 0
+    assert main(["export", str(out), "--out", str(again), "--no-mesh"]) == 0  # a GLB in, a GLB out
+    assert_valid(out, again)
+    motion = read_smplx_npz(npz).in_file_order()  # metres already; depth-first, as files list joints
+    np.testing.assert_allclose(read_gltf(again).global_positions(), motion.global_positions(), atol=2e-5)

@@ -76,6 +76,9 @@ def test_view_command_writes_a_page_and_refuses_to_overwrite(tmp_path, capsys):
     assert "<title>wave.bvh</title>" in out.read_text()
     assert main(["view", str(WAVE), "--out", str(out)]) == 2
     assert "exists already" in capsys.readouterr().err
+    assert embedded_motion(out.read_text())["style"] == "body"
+    assert main(["view", str(WAVE), "--out", str(out), "--style", "sticks", "--force"]) == 0
+    assert embedded_motion(out.read_text())["style"] == "sticks"
 
 
 @pytest.mark.parametrize("problem", ["bad motion", "bad audio", "unwritable output"])
