@@ -38,6 +38,8 @@ RIG_SUFFIXES = (".bvh", ".glb", ".gltf")
 # Along which child a joint's bone points, where it has several (the spine, not a hip; the middle finger).
 _PRIMARY_CHILD = {"pelvis": "spine1", "spine3": "neck", "left_wrist": "left_middle1",
                   "right_wrist": "right_middle1", "head": None}
+_CHILDREN = {name: [child for child, parent in zip(SMPLX_JOINT_NAMES, SMPLX_PARENTS, strict=True)
+                    if parent >= 0 and SMPLX_JOINT_NAMES[parent] == name] for name in SMPLX_JOINT_NAMES}
 
 
 @dataclass(frozen=True)
@@ -175,13 +177,9 @@ def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _next_common(canonical: str, source_joints: dict[str, int], target_joints: dict[str, int]) -> str | None:
     """The first joint below ``canonical`` along its limb that both rigs have, or None."""
-    children = {name: [] for name in SMPLX_JOINT_NAMES}
-    for name, parent in zip(SMPLX_JOINT_NAMES, SMPLX_PARENTS, strict=True):
-        if parent >= 0:
-            children[SMPLX_JOINT_NAMES[parent]].append(name)
     current = canonical
     while True:
-        below = children[current]
+        below = _CHILDREN[current]
         if current in _PRIMARY_CHILD:
             below = [_PRIMARY_CHILD[current]] if _PRIMARY_CHILD[current] else []
         if len(below) != 1:

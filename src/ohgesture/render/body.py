@@ -65,11 +65,12 @@ def body(skeleton: Skeleton) -> Body:
     """The bones, their radii and the head of ``skeleton``'s mannequin."""
     extent = max(float(np.ptp(rest_positions(skeleton), axis=0).max()), 1e-9)
     head = head_joint(skeleton)
+    trajectory = _trajectory_root(skeleton)
     bones, radii = [], []
     for parent, end, offset in _bone_ends(skeleton):
         length = float(np.linalg.norm(offset))
-        if parent == head or length < 1e-4 * extent:
-            continue  # inside the head sphere, or no bone at all
+        if parent in (head, trajectory) or length < 1e-4 * extent:
+            continue  # inside the head sphere, a root on the floor under the hips, or no bone at all
         kind = part(skeleton.names[parent])
         if kind in _RADIUS:
             radius = _RADIUS[kind] * extent
@@ -79,6 +80,14 @@ def body(skeleton: Skeleton) -> Body:
         radii.append(min(radius, 0.5 * length) if kind == "finger" else radius)
     return Body(np.array(bones, dtype=np.int64).reshape(-1, 2), np.array(radii), head,
                 HEAD_RADIUS * extent, _head_offset(skeleton, head, extent))
+
+
+def _trajectory_root(skeleton: Skeleton) -> int:
+    """0 when the root is a trajectory node on the floor whose one child is the hips (Bandai's
+    ``joint_Root``, engines' ``Root``): no body part joins them. -1 otherwise."""
+    children = skeleton.children(0) if skeleton.num_joints else []
+    hips = len(children) == 1 and re.search(r"hips|pelvis", skeleton.names[children[0]], re.IGNORECASE)
+    return 0 if hips else -1
 
 
 def _bone_ends(skeleton: Skeleton) -> list[tuple[int, int, np.ndarray]]:
