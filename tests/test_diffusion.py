@@ -19,6 +19,7 @@ from ohgesture.diffusion import (
     cosine_betas,
     ddim_sample,
     ddpm_sample,
+    dpmpp_sample,
     eps_to_x0,
     interpolate,
     linear_betas,
@@ -283,6 +284,61 @@ def test_ddim_on_standard_normal_data_is_the_product_of_angle_cosines(prediction
     torch.testing.assert_close(x, factor * noise, rtol=1e-6, atol=1e-9)
 
 
+def exact_ode_solution(base: Schedule, noise: Tensor) -> Tensor:
+    """Where the probability-flow ODE takes x_T = ``noise`` for independent x0_d ~ N(MEAN_d, STD_d^2):
+    the flow maps quantile to quantile, and x_T ~ N(a MEAN, a^2 STD^2 + b^2) at the noisiest step."""
+    alpha_bar = base.alphas_cumprod[-1]
+    return MEAN + STD * (noise - alpha_bar.sqrt() * MEAN) / (alpha_bar * STD**2 + 1 - alpha_bar).sqrt()
+
+
+def ode_error(sampler: str, kind: str, prediction: str, steps: int) -> float:
+    """The largest per-dimension RMS distance (in data standard deviations) of a deterministic sampler's
+    samples from the exact ODE solution of their initial noise, with the exact denoiser."""
+    base = make_schedule(kind, 1000)
+    noise = torch.randn(4000, 4, generator=seeded(), dtype=torch.float64)
+    x = sample(sampler, independent_denoiser(base, prediction), noise.shape, respace(base, steps),
+               prediction=prediction, noise=noise)
+    return float(((x - exact_ode_solution(base, noise)).pow(2).mean(0).sqrt() / STD).max())
+
+
+@pytest.mark.parametrize("kind", ["linear", "cosine"])
+@pytest.mark.parametrize("prediction", ["x0", "eps"])
+@pytest.mark.parametrize("steps", [10, 25])
+def test_dpmpp_lands_nearer_the_exact_ode_solution_than_ddim(kind: str, prediction: str, steps: int) -> None:
+    """DPM-Solver++(2M) and DDIM (eta 0) both solve the probability-flow ODE; at equal steps the
+    second-order solver is closer to its exact solution, known in closed form for Gaussian data."""
+    dpmpp, ddim = ode_error("dpmpp", kind, prediction, steps), ode_error("ddim", kind, prediction, steps)
+    assert dpmpp < 0.8 * ddim, (dpmpp, ddim)
+
+
+@pytest.mark.parametrize("kind", ["linear", "cosine"])
+def test_dpmpp_converges_at_second_order(kind: str) -> None:
+    """Doubling the steps divides a second-order solver's error by about 4 and DDIM's by about 2."""
+    assert ode_error("dpmpp", kind, "x0", 25) / ode_error("dpmpp", kind, "x0", 50) > 3.0
+    ddim_ratio = ode_error("ddim", kind, "x0", 25) / ode_error("ddim", kind, "x0", 50)
+    assert 1.7 < ddim_ratio < 2.3
+
+
+def test_dpmpp_with_10_steps_recovers_gaussian_data_as_ddim_does_with_25() -> None:
+    base = make_schedule("cosine", 1000)
+    noise = torch.randn(20_000, 4, generator=seeded())
+    run = lambda name, steps: sample(name, independent_denoiser(base, "eps"), noise.shape,  # noqa: E731
+                                     respace(base, steps), prediction="eps", noise=noise)
+    dpmpp, ddim = run("dpmpp", 10), run("ddim", 25)
+    assert ((dpmpp.mean(0) - MEAN).abs() / STD < 0.05).all()
+    assert (dpmpp.std(0) / STD - 1).abs().max() <= (ddim.std(0) / STD - 1).abs().max() + 0.01
+
+
+def test_dpmpp_first_steps_are_ddim_steps() -> None:
+    """With 2 steps the solver never extrapolates (first order at the first and final steps): it is DDIM."""
+    base = make_schedule("cosine", 1000)
+    noise = torch.randn(50, 4, generator=seeded(2))
+    model_fn = independent_denoiser(base, "x0")
+    schedule = respace(base, 2)
+    torch.testing.assert_close(dpmpp_sample(model_fn, (50, 4), schedule, prediction="x0", noise=noise),
+                               ddim_sample(model_fn, (50, 4), schedule, prediction="x0", noise=noise))
+
+
 def test_ddim_eta_zero_is_deterministic_given_the_noise() -> None:
     base = make_schedule("cosine", 1000)
     schedule, model_fn = respace(base, 25), independent_denoiser(base, "eps")
@@ -304,7 +360,7 @@ def test_ddim_eta_one_is_ddpm() -> None:
     torch.testing.assert_close(ddim, ddpm, rtol=1e-4, atol=1e-4)
 
 
-@pytest.mark.parametrize("sampler", ["ddpm", "ddim"])
+@pytest.mark.parametrize("sampler", ["ddpm", "ddim", "dpmpp"])
 def test_callback_and_model_see_every_step_with_original_timesteps(sampler: str) -> None:
     base = make_schedule("cosine", 1000)
     schedule = respace(base, 25)
@@ -394,7 +450,7 @@ def test_cfg_batched_runs_one_forward_and_matches_cfg() -> None:
 # inpainting
 
 
-@pytest.mark.parametrize("sampler", ["ddpm", "ddim"])
+@pytest.mark.parametrize("sampler", ["ddpm", "ddim", "dpmpp"])
 def test_inpainting_keeps_known_frames_and_leaves_independent_ones_alone(sampler: str) -> None:
     """A seed pose: the first 2 of 6 frames known, (B, T, J, C) samples of independent Gaussians."""
     base = make_schedule("cosine", 1000)
@@ -417,7 +473,7 @@ def test_inpainting_keeps_known_frames_and_leaves_independent_ones_alone(sampler
     assert ((free.std(0) / STD - 1).abs() < 0.12).all()
 
 
-@pytest.mark.parametrize("sampler", ["ddpm", "ddim"])
+@pytest.mark.parametrize("sampler", ["ddpm", "ddim", "dpmpp"])
 def test_inpainting_moves_the_unknown_part_towards_its_conditional(sampler: str) -> None:
     """x0 ~ N(m, [[1, rho], [rho, 1]]) with x1 known = k: the exact conditional mean of x2 is
     m2 + rho (k - m1). Replacement only approximates it (the known part is noised independently at

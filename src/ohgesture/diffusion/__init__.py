@@ -25,7 +25,7 @@ from ohgesture.diffusion.process import (
     v_to_x0,
     x0_to_eps,
 )
-from ohgesture.diffusion.samplers import SAMPLERS, Callback, ddim_sample, ddpm_sample, sample
+from ohgesture.diffusion.samplers import SAMPLERS, Callback, ddim_sample, ddpm_sample, dpmpp_sample, sample
 from ohgesture.diffusion.schedule import Schedule, cosine_betas, linear_betas, make_schedule, respace
 
 __all__ = [
@@ -41,6 +41,7 @@ __all__ = [
     "cosine_betas",
     "ddim_sample",
     "ddpm_sample",
+    "dpmpp_sample",
     "eps_to_x0",
     "impose_known",
     "interpolate",

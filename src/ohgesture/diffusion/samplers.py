@@ -3,7 +3,8 @@
 ``model_fn(x_t, t) -> output`` receives the ORIGINAL timesteps ``schedule.timesteps[i]`` (B,) long, and
 returns what it was trained to predict (``prediction``: "x0", "eps" or "v"); the samplers convert
 through ``process``, so x0 models (OHGesture) and eps models (EMoG) run unchanged. A respaced schedule
-(``respace``) runs in fewer model calls, e.g. DDIM with 25 steps.
+(``respace``) runs in fewer model calls, e.g. DDIM with 25 steps, or DPM-Solver++(2M), whose
+second-order steps reach DDIM's quality in fewer of them.
 """
 
 from __future__ import annotations
@@ -69,12 +70,13 @@ def denoise_loop(
     gradients can open ``torch.enable_grad()`` itself."""
     check_prediction(prediction)
     x_t = initial_noise(shape, noise, generator, device)  # (B, ...)
+    schedule = schedule.to(x_t.device)
     num_steps = schedule.num_steps
     for progress, step in enumerate(reversed(range(num_steps))):
         if known is not None:
             x_t = impose_known(x_t, known, schedule, step, generator)
         t = torch.full((shape[0],), step, dtype=torch.long, device=x_t.device)
-        output = model_fn(x_t, schedule.timesteps.to(x_t.device)[t])
+        output = model_fn(x_t, schedule.timesteps[t])
         x0_hat = predict_x0(prediction, output, x_t, t, schedule)
         if clip_x0 is not None:
             x0_hat = x0_hat.clamp(-clip_x0, clip_x0)
@@ -182,7 +184,82 @@ def ddim_sample(
     )
 
 
-SAMPLERS = ("ddpm", "ddim")
+LOWEST = 2
+
+def half_log_snr(alphas_cumprod: Tensor) -> Tensor:
+    """lambda = log(alpha / sigma) with alpha = sqrt(abar), sigma = sqrt(1 - abar): DPM-Solver's time
+    variable, +inf where abar is 1 (clean data)."""
+    return 0.5 * (alphas_cumprod.log() - (-alphas_cumprod).log1p())
+
+
+def dpmpp_sample(
+    model_fn: ModelFn,
+    shape: tuple[int, ...],
+    schedule: Schedule,
+    *,
+    prediction: Prediction,
+    generator: torch.Generator | None = None,
+    noise: Tensor | None = None,
+    callback: Callback | None = None,
+    known: Known | None = None,
+    clip_x0: float | None = None,
+    device: torch.device | str | None = None,
+) -> Tensor:
+    """DPM-Solver++(2M) (Lu et al. 2022, "DPM-Solver++: Fast Solver for Guided Sampling of Diffusion
+    Probabilistic Models", Algorithm 2): a second-order multistep solver of the probability-flow ODE in
+    its data-prediction form, reusing the previous step's x0 estimate instead of a second model call.
+
+    With lambda = log(alpha / sigma) and h_i = lambda_{i-1} - lambda_i for the step from t_i to t_{i-1}:
+    ``x_{t-1} = (sigma_{t-1} / sigma_t) x_t + alpha_{t-1} (1 - e^{-h}) D``, where D is the current x0
+    estimate on the first step (that step is exactly DDIM's, eta 0) and on the last one (whose target
+    sigma is 0, so it returns the estimate itself), and otherwise
+    ``D = (1 + 1 / (2 r)) x0_t - 1 / (2 r) x0_{t+1}`` with ``r = h_prev / h``.
+
+    The step into the schedule's first step (t = 0) is first order too, as the paper's solver lowers
+    the order at the final steps: a time-uniform respacing makes that step's h several times the one
+    before (lambda climbs steeply near clean data), so r is small and the extrapolation would multiply
+    the estimates' errors by 1 / (2 r). On Gaussian data with the exact denoiser this is what makes 10
+    steps land as close to the exact ODE solution as DDIM's 25 (tests/test_diffusion.py).
+
+    Deterministic, like DDIM with eta 0. Working on x0 estimates, it serves x0 and eps models alike
+    (eps through EMoG Eq. 7), takes guidance in ``model_fn`` and ``clip_x0`` thresholding as the paper
+    intends, and inpainting as the other samplers do. Other arguments as ``ddpm_sample``.
+    """
+    lam = half_log_snr(schedule.alphas_cumprod)  # (N,)
+    lam_prev = half_log_snr(schedule.alphas_cumprod_prev)  # (N,) +inf at the last step
+    sigma_ratio = ((1 - schedule.alphas_cumprod_prev) / (1 - schedule.alphas_cumprod)).sqrt()  # (N,)
+    data_gain = schedule.alphas_cumprod_prev.sqrt() * -torch.expm1(lam - lam_prev)  # (N,) alpha (1 - e^-h)
+    # r_i = h_{i+1} / h_i, read on the host once rather than at every step
+    step_ratios = ((lam[:-1] - lam[1:]) / (lam_prev[:-1] - lam[:-1])).tolist()  # (N - 1,)
+    previous_x0: Tensor | None = None  # the x0 estimate of the step before
+
+    def step_fn(x_t: Tensor, x0_hat: Tensor, step: int, t: Tensor) -> Tensor:
+        nonlocal previous_x0
+        if step == 0:
+            return x0_hat
+        data = x0_hat
+        if previous_x0 is not None and step > 1:
+            r = step_ratios[step]
+            data = (1 + 1 / (2 * r)) * x0_hat - 1 / (2 * r) * previous_x0
+        previous_x0 = x0_hat
+        return per_sample(sigma_ratio, t, x_t) * x_t + per_sample(data_gain, t, x_t) * data
+
+    return denoise_loop(
+        model_fn,
+        shape,
+        schedule,
+        step_fn,
+        prediction=prediction,
+        generator=generator,
+        noise=noise,
+        callback=callback,
+        known=known,
+        clip_x0=clip_x0,
+        device=device,
+    )
+
+
+SAMPLERS = ("ddpm", "ddim", "dpmpp")
 
 
 def sample(
@@ -200,7 +277,8 @@ def sample(
     clip_x0: float | None = None,
     device: torch.device | str | None = None,
 ) -> Tensor:
-    """Run the sampler called ``name`` ("ddpm" or "ddim"); ``eta`` is DDIM's and DDPM ignores it."""
+    """Run the sampler called ``name`` ("ddpm", "ddim" or "dpmpp"); ``eta`` is DDIM's, the others
+    ignore it."""
     options = {
         "prediction": prediction,
         "generator": generator,
@@ -214,4 +292,6 @@ def sample(
         return ddpm_sample(model_fn, shape, schedule, **options)
     if name == "ddim":
         return ddim_sample(model_fn, shape, schedule, eta=eta, **options)
+    if name == "dpmpp":
+        return dpmpp_sample(model_fn, shape, schedule, **options)
     raise ValueError(f"unknown sampler {name!r}; expected one of {list(SAMPLERS)}")

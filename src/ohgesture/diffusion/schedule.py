@@ -8,7 +8,7 @@ when used.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Literal
 
 import torch
@@ -87,6 +87,11 @@ class Schedule:
     @property
     def num_steps(self) -> int:
         return len(self.betas)
+
+    def to(self, device: torch.device | str) -> Schedule:
+        """This schedule with its tensors on ``device``: moved once before sampling, so that no step
+        copies constants from the host."""
+        return Schedule(**{field.name: getattr(self, field.name).to(device) for field in fields(self)})
 
 
 def make_schedule(kind: ScheduleKind = "cosine", T: int = 1000) -> Schedule:
