@@ -1,19 +1,18 @@
 """ohgesture: emotive co-speech 3D gesture generation with diffusion models."""
 
+import lazy_loader
+
 from ohgesture.errors import OhgestureError
-from ohgesture.motion import Motion, Skeleton, read_bvh, read_smplx_npz, write_bvh
 
 __version__ = "0.1.0"
 
-__all__ = ["GesturePipeline", "Motion", "OhgestureError", "Skeleton", "__version__", "read_bvh",
-           "read_smplx_npz", "write_bvh"]
-
-
-def __getattr__(name: str):
-    """``GesturePipeline`` is imported on first use: it brings the models, which plain motion work
-    does not need."""
-    if name == "GesturePipeline":
-        from ohgesture.pipeline import GesturePipeline
-
-        return GesturePipeline
-    raise AttributeError(f"module 'ohgesture' has no attribute {name!r}")
+# Imported on first use: the motion code brings torch and the pipeline the models, which neither
+# ``ohgesture --help`` nor a plain motion script needs at start-up.
+__getattr__, __dir__, _lazy = lazy_loader.attach(
+    __name__,
+    submod_attrs={
+        "motion": ["Motion", "Skeleton", "read_bvh", "read_smplx_npz", "write_bvh"],
+        "pipeline": ["GesturePipeline"],
+    },
+)
+__all__ = ["OhgestureError", "__version__", *_lazy]

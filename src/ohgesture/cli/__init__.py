@@ -1,8 +1,11 @@
 """The ``ohgesture`` command line: a thin layer that parses arguments and calls the library.
 
 Each subcommand lives in its own module of this package with two functions, ``add_parser(subparsers)``
-and ``run(args) -> int``; :data:`COMMANDS` lists them in the order ``--help`` shows. Errors caused by
-the user's input (:class:`~ohgesture.errors.OhgestureError`) print one line and exit with status 2.
+and ``run(args) -> int``; :data:`COMMANDS` lists them, with their one-line summaries, in the order
+``--help`` shows. Only the module of the command being run is imported: the others are listed by
+summary, so ``ohgesture --help`` loads no model code and a light command starts in well under a second.
+Errors caused by the user's input (:class:`~ohgesture.errors.OhgestureError`) print one line and exit
+with status 2.
 """
 
 from __future__ import annotations
@@ -15,24 +18,52 @@ from collections.abc import Sequence
 from ohgesture import __version__
 from ohgesture.errors import OhgestureError
 
-COMMANDS = ["demo", "synthesize", "preprocess", "train", "generate", "evaluate", "render", "view",
-            "transcribe", "train-fgd", "train-emotion-probe", "info"]
+# name -> the summary ``--help`` lists (each module's parser states the same; a test keeps them equal)
+COMMANDS = {
+    "demo": "synthetic data -> train a tiny model -> generate -> render -> evaluate",
+    "synthesize": "write a synthetic paired speech + gesture corpus",
+    "preprocess": "turn a corpus into a feature cache",
+    "train": "train a gesture model on a feature cache",
+    "generate": "generate gestures for a speech recording",
+    "evaluate": "score a checkpoint on a cache split, with baselines",
+    "render": "render a BVH motion to an MP4 video, with its speech",
+    "view": "write an offline web page that plays a BVH motion with its speech",
+    "transcribe": "recognise the words of a speech recording, with times",
+    "train-fgd": "train the FGD motion encoder on a cache",
+    "train-emotion-probe": "train the emotion-recognisability probe on a cache",
+    "info": "summarise a BVH, audio file, checkpoint or cache",
+}
 
 
-def build_parser() -> argparse.ArgumentParser:
+def command_module(name: str):
+    return importlib.import_module(f"ohgesture.cli.{name.replace('-', '_')}")
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The parser: ``command`` with its full arguments (its module imported), the others by summary."""
     parser = argparse.ArgumentParser(
         prog="ohgesture", description="Emotive co-speech 3D gesture generation with diffusion models."
     )
     parser.add_argument("--version", action="version", version=f"ohgesture {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMANDS:
-        module = importlib.import_module(f"ohgesture.cli.{name.replace('-', '_')}")
-        module.add_parser(subparsers)
+    for name, summary in COMMANDS.items():
+        if name == command:
+            command_module(name).add_parser(subparsers)
+        else:
+            subparsers.add_parser(name, help=summary)
     return parser
 
 
+def chosen_command(argv: Sequence[str]) -> str | None:
+    """The command named by the first argument that is not an option (the top-level options,
+    ``--help`` and ``--version``, take no value), or None."""
+    first = next((argument for argument in argv if not argument.startswith("-")), None)
+    return first if first in COMMANDS else None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(chosen_command(argv))
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()

@@ -6,10 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from ohgesture.checkpoint import load_checkpoint
 from ohgesture.errors import InputFileError
-from ohgesture.features.audio import audio_summary
-from ohgesture.motion import read_bvh
 
 AUDIO_SUFFIXES = {".wav", ".flac", ".ogg", ".mp3"}
 
@@ -31,6 +28,8 @@ def run(args: argparse.Namespace) -> int:
     elif suffix == ".bvh":
         summary = bvh_summary(path)
     elif suffix in AUDIO_SUFFIXES:
+        from ohgesture.features.audio import audio_summary  # imported here, as below: info starts fast
+
         summary = {"file": str(path), **audio_summary(path)}
     else:
         raise InputFileError(path, "unknown file type (expected .bvh, .wav, .flac, .ogg or .mp3)")
@@ -40,6 +39,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def bvh_summary(path: Path) -> dict[str, object]:
+    from ohgesture.motion import read_bvh
+
     motion = read_bvh(path)
     skeleton = motion.skeleton
     layouts: dict[str, int] = {}
@@ -71,6 +72,8 @@ def folder_summary(path: Path) -> dict[str, object]:
                 "skipped": len(index["skipped"]),
                 "features": ", ".join(f"{k} {v}" for k, v in index["features"].items()),
                 "labels": ", ".join(index["labels"]["names"])}
+    from ohgesture.checkpoint import load_checkpoint
+
     checkpoint = load_checkpoint(path)
     config = checkpoint.config
     if config.get("format") != "ohgesture-gesture-model":

@@ -1,29 +1,21 @@
 """Motion geometry: skeletons, BVH files, rotations, kinematics, resampling and model features.
 
-Nothing here knows about learning.
+Nothing here knows about learning. The names below are imported on first use, so that reading a BVH
+file does not load torch (which only the kinematics and the tensor rotations need).
 """
 
-from ohgesture.motion.bvh import read_bvh, write_bvh
-from ohgesture.motion.mirror import mirror_motion
-from ohgesture.motion.motion import Motion
-from ohgesture.motion.representation import Representation, decode, encode
-from ohgesture.motion.resample import resample
-from ohgesture.motion.skeleton import Skeleton
-from ohgesture.motion.smplx import read_smplx_npz
-from ohgesture.motion.subsets import expand_motion, resolve_joints, subset_motion
+import lazy_loader
 
-__all__ = [
-    "Motion",
-    "Representation",
-    "Skeleton",
-    "decode",
-    "encode",
-    "expand_motion",
-    "mirror_motion",
-    "read_bvh",
-    "read_smplx_npz",
-    "resample",
-    "resolve_joints",
-    "subset_motion",
-    "write_bvh",
-]
+__getattr__, __dir__, __all__ = lazy_loader.attach(
+    __name__,
+    submod_attrs={
+        "bvh": ["read_bvh", "write_bvh"],
+        "mirror": ["mirror_motion"],
+        "motion": ["Motion"],
+        "representation": ["Representation", "decode", "encode"],
+        "resample": ["resample"],
+        "skeleton": ["Skeleton"],
+        "smplx": ["read_smplx_npz"],
+        "subsets": ["expand_motion", "resolve_joints", "subset_motion"],
+    },
+)

@@ -15,14 +15,19 @@ from __future__ import annotations
 
 import warnings
 
+import lazy_loader
 import numpy as np
-import roma
-import torch
 from scipy.spatial.transform import Rotation
+
+# roma is loaded on first use and torch imported where a tensor arrives: numpy callers (reading a BVH
+# file) need neither, and torch takes a second to import. (Not a lazy torch module: other libraries,
+# scipy's array API checks among them, take torch in sys.modules as torch imported.)
+roma = lazy_loader.load("roma")
 
 
 def _is_torch(x) -> bool:
-    return isinstance(x, torch.Tensor)
+    """Whether ``x`` is a ``torch.Tensor`` (or a subclass), told from its class so as not to load torch."""
+    return any(cls.__module__ == "torch" and cls.__name__ == "Tensor" for cls in type(x).__mro__)
 
 
 def _scipy(quats: np.ndarray) -> Rotation:
@@ -74,6 +79,8 @@ def quat_to_matrix(quats):
 def matrix_to_quat(matrices):
     """(..., 3, 3) -> (..., 4), with w >= 0."""
     if _is_torch(matrices):
+        import torch
+
         quats = roma.quat_xyzw_to_wxyz(roma.rotmat_to_unitquat(matrices))
         return torch.where(quats[..., :1] < 0, -quats, quats)
     matrices = np.asarray(matrices, dtype=np.float64)
@@ -141,6 +148,8 @@ def quat_inverse(quats):
 def canonical_quat(quats):
     """Flip quaternions to the hemisphere w >= 0 (q and -q are the same rotation)."""
     if _is_torch(quats):
+        import torch
+
         return torch.where(quats[..., :1] < 0, -quats, quats)
     return np.where(quats[..., :1] < 0, -quats, quats)
 
@@ -154,6 +163,8 @@ def quat_slerp(q0, q1, weight):
     evaluates every weight against every pair (an outer product), not pair by pair.
     """
     if _is_torch(q0):
+        import torch
+
         weight = torch.as_tensor(weight, dtype=q0.dtype, device=q0.device)
         start, end = roma.quat_wxyz_to_xyzw(q0), roma.quat_wxyz_to_xyzw(q1)
         relative = roma.unitquat_to_rotvec(roma.quat_product(roma.quat_conjugation(start), end))  # (..., 3)
