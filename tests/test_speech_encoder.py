@@ -212,6 +212,14 @@ def whisper():
     return make_speech_encoder("whisper")
 
 
+def test_the_encoder_is_loaded_once_per_process(whisper, tiny_models):
+    """Pipelines and preprocessing ask for their encoder per call or take: they get the same one."""
+    assert make_speech_encoder("whisper", None, None, "cpu") is whisper
+    path = tiny_models["wavlm"]
+    assert make_speech_encoder("wavlm", str(path), 1) is make_speech_encoder("wavlm", path, layer=1)
+    assert make_speech_encoder("wavlm", path, layer=2) is not make_speech_encoder("wavlm", path, layer=1)
+
+
 def test_whisper_encodes_speech_at_50_hz(whisper, data_dir):
     audio = load_audio(data_dir / "praatio_speech" / "bobby_16bit_16khz.wav")
     assert whisper.dim == 384 and whisper.rate_hz == 50.0

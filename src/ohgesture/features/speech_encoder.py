@@ -15,6 +15,7 @@ the linear cross-fade spreads that difference over the 500 frames of the overlap
 
 from __future__ import annotations
 
+import functools
 from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import Any
@@ -249,7 +250,16 @@ def make_speech_encoder(
     name: str = "whisper", path: str | Path | None = None, layer: int | None = None, device: str = "cpu"
 ) -> SpeechEncoder:
     """The encoder called ``name``: ``whisper`` (``path`` optional, default the shipped tiny.en) or
-    ``wav2vec2`` / ``wavlm`` / ``hubert`` (``path`` required: a local ``transformers`` directory)."""
+    ``wav2vec2`` / ``wavlm`` / ``hubert`` (``path`` required: a local ``transformers`` directory).
+
+    Built once per process for the same settings (the last two kept): loading a model costs about a
+    second, so a pipeline and a preprocessing run load it once, not per call or per take. Encoders
+    keep no state between calls."""
+    return _cached_encoder(name, None if path is None else str(Path(path)), layer, device)
+
+
+@functools.lru_cache(maxsize=2)
+def _cached_encoder(name: str, path: str | None, layer: int | None, device: str) -> SpeechEncoder:
     if name == "whisper":
         if layer is not None:
             raise ConfigError("the whisper encoder gives only its last layer; leave layer unset")
