@@ -4,15 +4,25 @@ from __future__ import annotations
 
 import itertools
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from ohgesture.cli import main
-from ohgesture.features.asr import align_words, bare_word, transcribe
+from ohgesture.features.asr import transcribe
 from ohgesture.features.audio import load_audio
-from ohgesture.features.text import Word, read_transcript
+from ohgesture.features.text import read_transcript
+from ohgesture.features.words import Word, align_words, bare_word
+
+
+def test_the_recogniser_does_not_import_the_transcript_readers():
+    """asr.py and text.py share the Word type and the alignment through words.py, not each other."""
+    code = "import sys, ohgesture.features.asr; print('ohgesture.features.text' in sys.modules)"
+    shown = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert shown.stdout.strip() == "False"
 
 
 def normalised_words(text: str) -> list[str]:

@@ -33,6 +33,7 @@ from ohgesture.checkpoint import CheckpointError, load_checkpoint
 from ohgesture.conditioning import Conditioning
 from ohgesture.data.normalize import denormalize, normalize
 from ohgesture.diffusion import Known, make_schedule
+from ohgesture.diffusion.threshold import DynamicThreshold
 from ohgesture.errors import LabelError, OhgestureError
 from ohgesture.features.audio import AcousticSettings, acoustic_features, load_audio, motion_frame_count
 from ohgesture.features.labels import LabelSet
@@ -99,6 +100,7 @@ class GesturePipeline:
                 f"clips of {self.clip_frames} frames are too short for "
                 f"{self.overlap} overlapping and {self.seed_frames} seed frames",
             )
+        self.threshold = x0_threshold(self.model.prediction, record.get("x0_bound"))
         self.schedule = make_schedule(
             record["train_config"]["diffusion"]["schedule"], record["train_config"]["diffusion"]["steps"]
         )
@@ -360,6 +362,7 @@ class GesturePipeline:
             mix=request.mix,
             known=known,
             generator=generator,
+            threshold=self.threshold,
         )
         return clip[0].cpu().numpy()
 
@@ -444,6 +447,15 @@ class Recent:
     def after(self, start: int) -> np.ndarray:
         """The frames from ``start`` on that are generated already: a clip's overlap with the ones before."""
         return self.features[start - self.start :]
+
+
+def x0_threshold(prediction: str, bound: float | None) -> DynamicThreshold | None:
+    """Dynamic thresholding for the x0 estimates of eps and v models (their noisiest steps multiply the
+    network's errors by up to ~157), to the training motion's own 99.5th percentile of |x0| (recorded at
+    training; 3, a standard normal's 99.7 %, for checkpoints from before). x0 models are left as they are."""
+    if prediction == "x0":
+        return None
+    return DynamicThreshold(0.995, 3.0 if bound is None else bound)
 
 
 def clip_starts(frames: int, clip: int, overlap: int) -> list[int]:

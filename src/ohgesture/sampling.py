@@ -24,7 +24,8 @@ import torch
 from torch import Tensor, nn
 
 from ohgesture.conditioning import Conditioning
-from ohgesture.diffusion import Callback, Known, ModelFn, Schedule, respace, sample
+from ohgesture.diffusion import Callback, Known, ModelFn, Schedule, predict_x0, respace, sample, x0_to_eps
+from ohgesture.diffusion.threshold import DynamicThreshold
 
 Term = tuple[Conditioning, float]
 
@@ -69,6 +70,20 @@ def weighted_model_fn(model: nn.Module, terms: Sequence[Term]) -> ModelFn:
     return guided
 
 
+def thresholded(model_fn: ModelFn, prediction: str, schedule: Schedule,
+                threshold: DynamicThreshold) -> tuple[ModelFn, str]:
+    """``model_fn`` whose x0 estimate is dynamically thresholded, and the prediction type it now has:
+    x0 for an x0 model, eps for the others (the thresholded x0 turned back into the noise it implies).
+    ``schedule`` is the training schedule, which the model's timesteps index."""
+
+    def model_x0(x_t: Tensor, t: Tensor) -> Tensor:
+        return threshold(predict_x0(prediction, model_fn(x_t, t), x_t, t, schedule))
+
+    if prediction == "x0":
+        return model_x0, "x0"
+    return (lambda x_t, t: x0_to_eps(schedule, x_t, t, model_x0(x_t, t))), "eps"
+
+
 def sample_clip(
     model: nn.Module,
     cond: Conditioning,
@@ -84,6 +99,7 @@ def sample_clip(
     known: Known | None = None,
     generator: torch.Generator | None = None,
     callback: Callback | None = None,
+    threshold: DynamicThreshold | None = None,
 ) -> Tensor:
     """Sample B clips of ``num_frames`` frames under ``cond``: normalised features (B, N, J, C).
 
@@ -91,19 +107,23 @@ def sample_clip(
     runs the full chain, e.g. DDPM with 1000). ``sampler`` is "ddim" (with ``eta``) or "ddpm";
     ``guidance`` is gamma of Eq. 1.9; ``emotion_to`` (B,) or a scalar id with ``mix`` interpolates from
     ``cond.emotion`` towards it (composition in the module docstring); ``known`` fixes frames or joints
-    by inpainting; ``callback(step_index, num_steps, x_t, x0_hat)`` reports progress. The model runs in
-    eval mode without autograd (its mode is restored afterwards). ``generator`` lives on the model's
-    device; the same generator state gives the same clips, bit for bit.
+    by inpainting; ``callback(step_index, num_steps, x_t, x0_hat)`` reports progress; ``threshold``
+    dynamically thresholds the x0 estimate of every step (for eps models, see ``diffusion.threshold``).
+    The model runs in eval mode without autograd (its mode is restored afterwards). ``generator`` lives
+    on the model's device; the same generator state gives the same clips, bit for bit.
     """
     if cond.audio.shape[1] != num_frames:
         raise ValueError(f"the condition covers {cond.audio.shape[1]} frames, not num_frames {num_frames}")
     model_fn = weighted_model_fn(model, guidance_terms(cond, guidance, emotion_to, mix))
+    prediction = model.prediction
+    if threshold is not None:
+        model_fn, prediction = thresholded(model_fn, prediction, schedule, threshold)
     was_training = model.training
     model.eval()
     try:
         with torch.no_grad():
             return sample(sampler, model_fn, model_shape(model, cond.batch_size, num_frames),
-                          respace(schedule, steps), prediction=model.prediction, eta=eta,
+                          respace(schedule, steps), prediction=prediction, eta=eta,
                           generator=generator, callback=callback, known=known, device=model_device(model))
     finally:
         model.train(was_training)

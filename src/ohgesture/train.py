@@ -29,7 +29,6 @@ import torch.distributed as dist
 from torch import Tensor, nn
 from torch.nn.parallel import DistributedDataParallel
 from torch.utils.data import DataLoader, Sampler
-from tqdm import tqdm
 
 from ohgesture.atomic import atomic_write_text
 from ohgesture.checkpoint import TRAINER_STATE, CheckpointError, load_checkpoint, save_checkpoint
@@ -37,9 +36,11 @@ from ohgesture.conditioning import Conditioning
 from ohgesture.config import to_dict
 from ohgesture.data.windows import Cache, WindowDataset, WindowSettings
 from ohgesture.diffusion import Schedule, make_schedule
+from ohgesture.diffusion.threshold import data_percentile
 from ohgesture.errors import OhgestureError
 from ohgesture.models.registry import build_model
 from ohgesture.motion import read_bvh
+from ohgesture.progress import progress_bar
 from ohgesture.training_config import TrainConfig
 
 CHECKPOINT = "checkpoint"
@@ -181,6 +182,13 @@ def run_config(config: TrainConfig, cache: Cache) -> dict[str, Any]:
     }
 
 
+def motion_bound(dataset: WindowDataset, windows: int = 256, percentile: float = 0.995) -> float:
+    """The ``percentile`` of the normalised training motion's |x0| over up to ``windows`` windows spread
+    over the split: the bound of the dynamic thresholding eps models are sampled with."""
+    picks = np.unique(np.linspace(0, len(dataset) - 1, min(windows, len(dataset))).round().astype(int))
+    return data_percentile(torch.stack([dataset[int(i)]["motion"] for i in picks]), percentile)
+
+
 def changed_model_settings(before: dict[str, Any], now: dict[str, Any]) -> list[str]:
     """``"key old -> new"`` for each setting of the model family that differs between two run records.
     Settings that change no weight shape (prediction, audio_window, dropout) would otherwise resume
@@ -212,7 +220,7 @@ class Trainer:
             variable_length=config.data.variable_length, min_fraction=config.data.min_fraction,
             audio_features=config.data.audio_features, text=config.data.text)
         self.dataset = WindowDataset(self.cache, "train", self.settings, seed=config.train.seed)
-        self.record = run_config(config, self.cache)
+        self.record = {**run_config(config, self.cache), "x0_bound": motion_bound(self.dataset)}
         torch.manual_seed(config.train.seed)
         model = build_model(config.model.name, config.model.family, **self.record["dims"])
         self.model = model.to(self.process.device)
@@ -266,7 +274,7 @@ class Trainer:
                             num_workers=self.config.data.num_workers)
         batches = iter(loader)
         writer = self._writer()
-        bar = tqdm(total=stop, initial=self.step, desc=f"train {self.config.model.name}", unit="step",
+        bar = progress_bar(total=stop, initial=self.step, desc=f"train {self.config.model.name}", unit="step",
                    disable=not self.process.main)
         started = time.monotonic()
         try:

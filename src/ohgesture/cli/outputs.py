@@ -19,6 +19,7 @@ from tqdm import tqdm
 
 from ohgesture.atomic import refuse_replacing
 from ohgesture.errors import InputFileError
+from ohgesture.progress import progress_bar as make_bar
 
 Named = Mapping[str, "Path | None"]
 
@@ -93,7 +94,7 @@ def progress_bar(description: str, unit: str) -> Iterator[Callable[[int, int], N
     def progress(done: int, total: int) -> None:
         nonlocal bar
         if bar is None:
-            bar = tqdm(desc=description, unit=unit, total=total)
+            bar = make_bar(desc=description, unit=unit, total=total)
         bar.total = total
         bar.update(done - bar.n)
 

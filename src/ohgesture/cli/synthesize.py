@@ -5,12 +5,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from tqdm import tqdm
-
 from ohgesture.cli.options import COUNT, NATURAL, POSITIVE, number
 from ohgesture.cli.outputs import claim_outputs
 from ohgesture.data.synthetic import DEFAULT_EMOTIONS, write_corpus
 from ohgesture.errors import InputFileError
+from ohgesture.progress import progress_bar
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -38,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     if out.is_dir() and any(out.iterdir()) and not args.force:
         raise InputFileError(out, "folder is not empty (use --force to write into it)")
     emotions = tuple(name.strip() for name in args.emotions.split(",") if name.strip())
-    with tqdm(total=args.takes, desc="synthesize", unit="take") as bar:
+    with progress_bar(total=args.takes, desc="synthesize", unit="take") as bar:
         paths = write_corpus(out, takes=args.takes, seconds=args.seconds, seed=args.seed, layout=args.layout,
                              fps=args.fps, emotions=emotions, progress=lambda done, total: bar.update(1))
     print(f"wrote {len(paths)} takes to {out}")

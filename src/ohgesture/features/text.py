@@ -14,7 +14,6 @@ import json
 import math
 import warnings
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -22,21 +21,12 @@ import numpy as np
 from ohgesture.atomic import atomic_path
 from ohgesture.errors import ConfigError, TranscriptError
 from ohgesture.features.cache import FeatureCache, directory_fingerprint
+from ohgesture.features.words import SAMPLE_RATE, Word
 
 SILENCE_LABELS = frozenset({"", "sil", "<sil>", "sp", "<sp>"})
 CLIP_TOLERANCE_S = 1e-3
 MAX_TIME_S = 24 * 3600.0
 """No recording lasts a day: a time beyond it is a damaged file (or milliseconds read as seconds)."""
-SAMPLE_RATE = 16000
-
-
-@dataclass(frozen=True, slots=True)
-class Word:
-    """One spoken word and the time span ``[start, end)`` it covers, in seconds."""
-
-    text: str
-    start: float
-    end: float
 
 
 # A word as a reader finds it, before checks: (text, start, end, 1-based line or None).

@@ -12,11 +12,11 @@ from pathlib import Path
 import numpy as np
 import torch
 from torch import nn
-from tqdm.auto import tqdm
 
 from ohgesture.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from ohgesture.metrics.errors import MetricError, finite_array
 from ohgesture.metrics.frechet import frechet_distance
+from ohgesture.progress import progress_bar
 
 ENCODER_KIND = "fgd_motion_encoder"
 VELOCITY_WEIGHT = 0.1
@@ -156,7 +156,7 @@ def train_motion_encoder(windows, out_dir: str | os.PathLike, *, steps: int = 10
     generator = torch.Generator(device="cpu").manual_seed(seed)
     losses = []
     model.train()
-    for _ in tqdm(range(steps), desc="FGD encoder", disable=not progress, unit="step"):
+    for _ in progress_bar(range(steps), desc="FGD encoder", disable=not progress, unit="step"):
         batch = data[torch.randint(len(data), (min(batch_size, len(data)),), generator=generator).to(device)]
         loss = autoencoder_loss(model(batch), batch)
         optimizer.zero_grad(set_to_none=True)

@@ -20,13 +20,13 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
-from tqdm import tqdm
 
 from ohgesture.atomic import atomic_path
 from ohgesture.errors import InputFileError
 from ohgesture.features.audio import SAMPLE_RATE
 from ohgesture.motion.motion import Motion
 from ohgesture.motion.resample import resample
+from ohgesture.progress import progress_bar
 from ohgesture.render.scene import bone_pairs, floor_grid, joint_side, motion_bounds
 from ohgesture.render.soundtrack import soundtrack, wav_bytes
 
@@ -166,7 +166,7 @@ def render_video(motion: Motion, out: str | Path, audio: str | Path | np.ndarray
                 wav = Path(scratch) / "speech.wav"
                 wav.write_bytes(wav_bytes(samples, SAMPLE_RATE))
             command = _ffmpeg_command(size, motion.fps, wav, temporary)
-            frames = tqdm(_frames(motion, caption, size), total=motion.num_frames, unit="frame",
+            frames = progress_bar(_frames(motion, caption, size), total=motion.num_frames, unit="frame",
                           desc="render", disable=not progress, leave=False)
             _encode(frames, command, out)
     except OSError as error:
