@@ -41,7 +41,7 @@ def trained(cache, tmp_path_factory, name: str, *overrides: str) -> GesturePipel
     return GesturePipeline.from_pretrained(out / "checkpoint")
 
 
-PIPES = {"ohgesture": ("ohgesture",), "emog": ("emog",), "emog_x0": ("emog", "model.emog.prediction=x0")}
+PIPES = {"ohgesture": ("ohgesture",), "emog": ("emog",), "emog_eps": ("emog", "model.emog.prediction=eps")}
 
 
 @pytest.fixture(scope="module", params=list(PIPES))

@@ -83,10 +83,39 @@ def test_an_incompatible_checkpoint_is_refused(cache, tmp_path):
 
 def test_a_checkpoint_of_other_model_settings_is_refused(cache, tmp_path):
     Trainer(tiny("emog"), cache, tmp_path / "run").fit(stop_after=3)
-    with pytest.raises(CheckpointError, match="other model settings: prediction 'eps' -> 'x0'"):
-        Trainer(tiny("emog", "model.emog.prediction=x0"), cache, tmp_path / "run", resume=True)
+    with pytest.raises(CheckpointError, match="other model settings: prediction 'x0' -> 'eps'"):
+        Trainer(tiny("emog", "model.emog.prediction=eps"), cache, tmp_path / "run", resume=True)
     resumed = Trainer(tiny("emog", "train.steps=8"), cache, tmp_path / "run", resume=True)  # steps may grow
     assert resumed.step == 3
+
+
+def test_the_checkpoint_holds_the_ema_of_the_weights(cache, tmp_path):
+    """The EMA by hand, from the weights after each step: w_ema <- d w_ema + (1 - d) w, with the warmup
+    d = min(ema_decay, (1 + step) / (10 + step)); the checkpoint holds it, not the last weights."""
+    trainer = Trainer(tiny("emog", "train.ema_decay=0.6"), cache, tmp_path / "run")
+    ema = {name: value.clone() for name, value in trainer.model.state_dict().items()}
+    for step in range(4):
+        trainer.fit(stop_after=step + 1)
+        decay = min(0.6, (1 + step) / (10 + step))
+        for name, value in trainer.model.state_dict().items():
+            ema[name] = decay * ema[name] + (1 - decay) * value if value.is_floating_point() else value
+    saved = load_checkpoint(tmp_path / "run" / "checkpoint")
+    assert saved.trainer_state()["step"] == 4
+    for name, value in ema.items():
+        torch.testing.assert_close(saved.weights[name], value, rtol=1e-5, atol=1e-6)
+    last = trainer.model.state_dict()
+    assert max((saved.weights[name] - last[name]).abs().max().item() for name in ema) > 1e-5  # not the last
+
+
+def test_the_checkpoint_records_the_bound_of_the_normalised_training_motion(cache, tmp_path):
+    """The dynamic threshold of eps sampling needs the data's 99.5th percentile of |x0|: between 1 and
+    10 standard deviations for standardised motion, and reproduced from the windows by hand."""
+    trainer = Trainer(tiny("emog"), cache, tmp_path / "run")
+    trainer.fit(stop_after=1)
+    bound = load_checkpoint(tmp_path / "run" / "checkpoint").config["x0_bound"]
+    motion = torch.stack([trainer.dataset[i]["motion"] for i in range(len(trainer.dataset))])
+    assert 1.0 < bound < 10.0
+    assert bound == pytest.approx(float(np.quantile(motion.abs().numpy(), 0.995)), rel=0.1)
 
 
 def test_cli_trains_refuses_to_overwrite_and_names_misspelt_keys(cache, tmp_path, capsys):
@@ -114,18 +143,19 @@ torch.save(trainer.model.state_dict(), f"{sys.argv[3]}/rank{dist.get_rank()}.pt"
 
 
 @pytest.mark.slow
-def test_two_process_ddp_matches_one_process_with_the_same_global_batch(cache, tmp_path):
+@pytest.mark.parametrize(("family", "port"), [("ohgesture", 29533), ("emog", 29534)])
+def test_two_process_ddp_matches_one_process_with_the_same_global_batch(cache, tmp_path, family, port):
     script = tmp_path / "ddp_train.py"
     script.write_text(textwrap.dedent(DDP_SCRIPT))
     overrides = [*QUICK, "train.steps=4", "train.micro_batch=4"]
     torchrun = Path(sys.executable).with_name("torchrun")
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    subprocess.run([str(torchrun), "--nproc_per_node=2", "--master_port=29533", str(script),
-                    str(CONFIGS / "ohgesture_tiny.yaml"), str(cache), str(tmp_path / "ddp"), *overrides],
+    subprocess.run([str(torchrun), "--nproc_per_node=2", f"--master_port={port}", str(script),
+                    str(CONFIGS / f"{family}_tiny.yaml"), str(cache), str(tmp_path / "ddp"), *overrides],
                    check=True, env=env, timeout=600)
     rank0 = torch.load(tmp_path / "ddp" / "rank0.pt")
     rank1 = torch.load(tmp_path / "ddp" / "rank1.pt")
-    single = Trainer(load_config(TrainConfig, CONFIGS / "ohgesture_tiny.yaml", overrides), cache,
+    single = Trainer(load_config(TrainConfig, CONFIGS / f"{family}_tiny.yaml", overrides), cache,
                      tmp_path / "single")
     single.fit()
     for name, value in single.model.state_dict().items():

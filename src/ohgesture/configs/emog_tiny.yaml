@@ -1,7 +1,12 @@
-# EMoG, small enough to train in minutes on a laptop CPU.
+# EMoG, small enough to train in minutes on a laptop CPU (4 min on two cores).
+# Its network predicts x0, not the paper's eps (docs/models.md): at this size and for these minutes an
+# eps network's x0 estimates carry its errors times sqrt((1 - abar) / abar) (~157 at the noisiest step),
+# its samples jitter and its strokes do not follow the speech; the same network predicting x0 learns the
+# corpus's timing. emog_beat.yaml keeps eps (add model.emog.prediction=eps here to train the paper's).
 model:
   name: emog
   emog:
+    prediction: x0
     clip_frames: 34
     joint_dim: 32
     joint_layers: 1
@@ -24,7 +29,7 @@ diffusion:
   schedule: linear
   steps: 1000
 train:
-  steps: 600
+  steps: 1200         # the timing of unseen speech shows from about here (600 did not do for eps)
   batch_size: 16
   lr: 1.0e-3
   warmup_steps: 50
