@@ -12,17 +12,18 @@ Gaussian of 0.1 s: the synthetic voice has a syllable every 0.22-0.5 s, so libro
 per syllable) and BEAT's 0.3 s leave any motion that stops every third of a second near a perfect score
 (the ground truth scores 0.91 against its own speech and 0.70 against other speech there).
 
-EMoG gets the beat test with its network predicting x0 (``model.emog.prediction=x0``, 1200 steps): as
-the paper has it, predicting eps, the tiny network's x0 estimates at high noise carry its errors times
-sqrt((1 - abar) / abar) (156 at the last step), its samples jitter, and after the config's 600 steps
-(or 1200, or 6000 at batch 32) its strokes fall no nearer its own speech's syllables than other speech's.
-The threshold, own > other + 0.03, stands clear of what models that did not learn the timing scored here
-(own - other from -0.034 to +0.013 over nine eps and x0 variants). EMoG is sampled with DDPM: DDIM's
-deterministic steps amplify an eps model's errors into diverging clips.
+``emog_tiny`` has its network predict x0 (1200 steps): as the paper has it, predicting eps, the tiny
+network's x0 estimates at high noise carry its errors times sqrt((1 - abar) / abar) (156 at the last
+step), its samples jitter, and after 600 steps (or 1200, or 6000 at batch 32) its strokes fell no nearer
+its own speech's syllables than other speech's. The threshold, own > other + 0.03, stands clear of what
+models that did not learn the timing scored here (own - other from -0.034 to +0.013 over nine eps and x0
+variants). The eps variant (600 steps) is kept for what it must do all the same: learn, and through
+``generate``'s defaults (DDIM 25 with dynamic thresholding) give motion of the data's speed.
 """
 
 from __future__ import annotations
 
+import itertools
 import os
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -44,6 +45,7 @@ from ohgesture.diffusion import Schedule
 from ohgesture.metrics import beat_align, mean_speed, motion_beats
 from ohgesture.models.registry import build_model
 from ohgesture.motion import Representation, decode, read_bvh
+from ohgesture.pipeline import GesturePipeline, clip_starts
 from ohgesture.sampling import sample_clip
 from ohgesture.train import Trainer
 from ohgesture.training_config import TrainConfig
@@ -88,6 +90,10 @@ class Trained:
     model: nn.Module
     schedule: Schedule
     history: list[float]
+    checkpoint: Path
+
+    def pipeline(self) -> GesturePipeline:
+        return GesturePipeline.from_pretrained(self.checkpoint)
 
 
 def train(name: str, data: str | Path, out: Path, *overrides: str) -> Trained:
@@ -96,7 +102,7 @@ def train(name: str, data: str | Path, out: Path, *overrides: str) -> Trained:
     history = trainer.fit()
     model = build_model(config.model.name, config.model.family, **trainer.record["dims"])
     model.load_state_dict(trainer.ema)
-    return Trained(config, model.eval(), trainer.schedule, history)
+    return Trained(config, model.eval(), trainer.schedule, history, trainer.checkpoint_dir)
 
 
 @pytest.fixture(scope="module")
@@ -110,19 +116,20 @@ def emog(cache, tmp_path_factory) -> Trained:
 
 
 @pytest.fixture(scope="module")
-def emog_x0(cache, tmp_path_factory) -> Trained:
-    return train("emog", cache.folder, tmp_path_factory.mktemp("emog_x0"), "model.emog.prediction=x0",
-                 "train.steps=1200")
+def emog_eps(cache, tmp_path_factory) -> Trained:
+    """The paper's eps target on the tiny network, for its 600 steps of before."""
+    return train("emog", cache.folder, tmp_path_factory.mktemp("emog_eps"), "model.emog.prediction=eps",
+                 "train.steps=600")
+
+
+@pytest.fixture(params=["ohgesture", "emog", "emog_eps"])
+def any_model(request) -> Trained:
+    return request.getfixturevalue(request.param)
 
 
 @pytest.fixture(params=["ohgesture", "emog"])
 def trained(request) -> Trained:
-    return request.getfixturevalue(request.param)
-
-
-@pytest.fixture(params=["ohgesture", "emog_x0"])
-def beat_model(request) -> Trained:
-    """The models whose beats are tested: OHGesture, and EMoG's network predicting x0 (see above)."""
+    """The tiny configs as they are: OHGesture, and EMoG's network predicting x0 (see above)."""
     return request.getfixturevalue(request.param)
 
 
@@ -200,19 +207,19 @@ def mean_joint_speed(features: Tensor, cache: Cache) -> float:
     return float(np.mean([mean_speed(clip, cache.fps).mean() for clip in joint_positions(features, cache)]))
 
 
-def test_the_loss_falls_by_a_clear_factor(trained):
-    first, last = np.mean(trained.history[:20]), np.mean(trained.history[-20:])
-    assert np.isfinite(trained.history).all()
+def test_the_loss_falls_by_a_clear_factor(any_model):
+    first, last = np.mean(any_model.history[:20]), np.mean(any_model.history[-20:])
+    assert np.isfinite(any_model.history).all()
     assert last < first / 5, f"loss {first:.4f} -> {last:.4f}"
 
 
-def test_generated_beats_fall_on_the_onsets_of_unseen_speech(beat_model, cache, corpus):
-    held = held_out(cache, beat_model.config)
+def test_generated_beats_fall_on_the_onsets_of_unseen_speech(trained, cache, corpus):
+    held = held_out(cache, trained.config)
     corpus_takes = [path.stem for path in sorted(corpus.glob("*.bvh"))]
     onsets = stroke_onsets(held.names, corpus_takes)
     truth_own, truth_other = beat_scores(held.batch["motion"], held, onsets, cache)
     assert truth_own > truth_other + 0.3  # the score separates the corpus's own structure
-    scores = [beat_scores(generate(beat_model, held, seed=seed), held, onsets, cache) for seed in range(4)]
+    scores = [beat_scores(generate(trained, held, seed=seed), held, onsets, cache) for seed in range(4)]
     own, other = np.mean(scores, axis=0)
     assert own > other + 0.03, f"BeatAlign {own:.3f} on its own speech, {other:.3f} on other speech"
 
@@ -241,3 +248,79 @@ def test_fits_the_real_zeggs_pair(data_dir, tmp_path):
     fitted = train("ohgesture", tmp_path / "cache", tmp_path / "run", "train.steps=400", "data.stride=40")
     first, last = np.mean(fitted.history[:20]), np.mean(fitted.history[-20:])
     assert last < first / 5, f"loss {first:.4f} -> {last:.4f}"
+
+
+def emotion_effect(trained: Trained, held: HeldOut, cache: Cache, guidance: float) -> float:
+    """Mean joint speed (cm/s) of anger minus that of sadness on the same held-out speech."""
+    labels = cache.label_names()
+    speeds = [mean_joint_speed(generate(trained, held, emotion=labels.index(name), seeded=False,
+                                        guidance=guidance), cache) for name in ("anger", "sadness")]
+    return speeds[0] - speeds[1]
+
+
+def test_the_emotion_effect_on_speed_grows_with_the_guidance_scale(ohgesture, cache):
+    """Classifier-free guidance (Eq. 1.9) extrapolates from c_null, which training sees in ~11 % of the
+    samples (the joint drop of seed and emotion, 0.1, beside the independent ones): gamma 1 -> 2 -> 3
+    must widen the gap between the fastest and the slowest emotion of the corpus."""
+    held = held_out(cache, ohgesture.config)
+    effects = [emotion_effect(ohgesture, held, cache, gamma) for gamma in (1.0, 2.0, 3.0)]
+    assert 0 < effects[0] < effects[1] < effects[2], effects
+
+
+def test_the_seed_gesture_carries_into_the_clip(ohgesture, cache):
+    """The first generated frame follows the seed (the frames before the clip): nearer the seed's last
+    frame than a clip generated with the null seed is, by a clear factor. A pipeline's fade from the
+    seed pose cannot make this pass: it is the model's own output."""
+    held = held_out(cache, ohgesture.config)
+    seeded = held.batch["has_seed"]
+    last = held.batch["seed"][seeded, -1]  # (W', J, C) normalised
+
+    def first_frame_distance(features: Tensor) -> float:
+        return float((features[seeded, 0] - last).pow(2).mean().sqrt())
+
+    with_seed = first_frame_distance(generate(ohgesture, held, seeded=True))
+    without = first_frame_distance(generate(ohgesture, held, seeded=False))
+    assert with_seed < 0.5 * without, (with_seed, without)
+
+
+def accelerations(motion, fps: float) -> np.ndarray:
+    """Mean joint acceleration (cm/s^2) of each inner frame, (T - 2,)."""
+    positions = motion.global_positions()
+    return np.linalg.norm(np.diff(positions, n=2, axis=0), axis=-1).mean(axis=1) * fps**2
+
+
+@pytest.mark.parametrize("name", ["ohgesture", "emog"])
+def test_seams_between_clips_are_as_smooth_as_the_clips(name, request, corpus):
+    """Long speech through the pipeline: the mean joint acceleration over the frames where two clips
+    meet (each overlap and the frames on either side) is no larger than inside the clips."""
+    pipe = request.getfixturevalue(name).pipeline()
+    speech = [synthesize_take(index, seconds=SECONDS, seed=CORPUS_SEED).audio for index in (16, 17)]
+    seams, inside = [], []
+    for audio in speech:
+        motion = pipe(audio, emotion="happiness", seed=1)
+        starts = clip_starts(motion.num_frames, pipe.clip_frames, pipe.overlap)
+        seam = np.zeros(motion.num_frames, dtype=bool)
+        for before, start in itertools.pairwise(starts):
+            seam[max(start - 1, 0):before + pipe.clip_frames + 1] = True
+        acceleration = accelerations(motion, pipe.fps)  # frame i + 1 of the motion
+        seams.append(acceleration[seam[1:-1]])
+        inside.append(acceleration[~seam[1:-1]])
+    at_seams, within = np.concatenate(seams).mean(), np.concatenate(inside).mean()
+    assert at_seams <= within, f"{at_seams:.0f} cm/s^2 at the seams, {within:.0f} inside the clips"
+
+
+def test_eps_generation_with_the_default_sampler_keeps_the_data_speed(emog_eps, cache):
+    """``generate``'s defaults (DDIM 25) on an eps checkpoint: the x0 estimates are dynamically
+    thresholded, so the motion does not explode: mean joint speed within 2x of the training data's."""
+    pipe = emog_eps.pipeline()
+    assert pipe.threshold is not None
+    speeds = []
+    for index in (16, 17):
+        take = synthesize_take(index, seconds=SECONDS, seed=CORPUS_SEED)
+        motion = pipe(take.audio, emotion=take.emotion, seed=0)
+        features = torch.from_numpy(pipe.motion_features(motion))[None]
+        speeds.append(mean_joint_speed(features, cache))
+    settings = WindowSettings(clip_frames=34, stride=34, seed_frames=0, audio_features=("acoustic",))
+    windows = WindowDataset(cache, "train", settings)
+    data = mean_joint_speed(torch.stack([windows[i]["motion"] for i in range(len(windows))]), cache)
+    assert data / 2 < np.mean(speeds) < 2 * data, (speeds, data)
