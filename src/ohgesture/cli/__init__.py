@@ -38,6 +38,7 @@ COMMANDS = {
     "train-fgd": "train the FGD motion encoder on a cache",
     "train-emotion-probe": "train the emotion-recognisability probe on a cache",
     "info": "summarise a BVH, audio file, checkpoint or cache",
+    "serve": "serve a checkpoint over HTTP and a live WebSocket stream, with a browser page",
 }
 
 

@@ -281,17 +281,22 @@ def write_bvh(motion: Motion, path: str | os.PathLike, decimals: int = 6) -> Non
     trajectory moves, so nothing is lost. ``decimals`` digits after the point keep re-read global
     positions within 1e-4 of the file's units.
     """
-    skeleton = _skeleton_for_writing(motion)
-    header = _hierarchy_lines(skeleton, decimals)
-    values = _channel_values(motion, skeleton)
     path = Path(path)
-    body = "\n".join(" ".join(f"{v:.{decimals}f}" for v in row) for row in values)
-    text = "\n".join([*header, "MOTION", f"Frames: {motion.num_frames}",
-                      f"Frame Time: {1.0 / motion.fps:.10f}", body, ""])
+    text = bvh_text(motion, decimals)
     try:
         atomic_write_text(path, text)
     except OSError as error:
         raise BVHError(path, f"cannot write the file ({error.strerror or error})") from None
+
+
+def bvh_text(motion: Motion, decimals: int = 6) -> str:
+    """The text :func:`write_bvh` writes, for callers that send it elsewhere than a file (the server)."""
+    skeleton = _skeleton_for_writing(motion)
+    header = _hierarchy_lines(skeleton, decimals)
+    values = _channel_values(motion, skeleton)
+    body = "\n".join(" ".join(f"{v:.{decimals}f}" for v in row) for row in values)
+    return "\n".join([*header, "MOTION", f"Frames: {motion.num_frames}",
+                      f"Frame Time: {1.0 / motion.fps:.10f}", body, ""])
 
 
 def _skeleton_for_writing(motion: Motion) -> Skeleton:
