@@ -98,6 +98,7 @@ def state_is(name: str) -> str:
     return f"document.getElementById('status').dataset.state === '{name}'"
 
 
+@pytest.mark.slow
 def test_a_wav_file_streams_and_moves_the_figure_live(browser, server, talk):
     page = LivePage(browser, server.url + "/")
     try:
@@ -118,6 +119,7 @@ def test_a_wav_file_streams_and_moves_the_figure_live(browser, server, talk):
         page.close()
 
 
+@pytest.mark.slow
 def test_the_microphone_streams_until_stopped(browser, server):
     page = LivePage(browser, server.url + "/")
     try:

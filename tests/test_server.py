@@ -154,6 +154,7 @@ def guarded(checkpoint, tmp_path_factory):
     server.stop()
 
 
+@pytest.mark.slow
 def test_a_request_writes_nothing_on_the_servers_disk(guarded):
     stereo = np.stack([serving.speech(16.0)] * 2, axis=1)
     upload = serving.wav_bytes(np.repeat(stereo, 3, axis=0), rate=48000)  # 3 MB: Starlette would spool it
@@ -165,6 +166,7 @@ def test_a_request_writes_nothing_on_the_servers_disk(guarded):
     assert list(guarded.scratch.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_with_a_token_every_api_route_and_stream_needs_it(guarded, talk):
     server = guarded
     with server.client(Authorization="") as anonymous, server.client(Authorization="Bearer wrong") as wrong, \
@@ -209,6 +211,7 @@ def test_a_port_in_use_is_one_line(checkpoint, capsys):
     assert error[0].startswith(f"ohgesture serve: error: cannot listen on 127.0.0.1:{port} (")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_a_stop_signal_tells_open_streams_and_exits_cleanly(sig, checkpoint, tmp_path):
     server = serving.start_server(checkpoint, tmp_path / "serve.log")
