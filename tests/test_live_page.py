@@ -36,7 +36,7 @@ def server(request, tmp_path_factory):
 @pytest.fixture(scope="module")
 def talk(tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("live") / "talk.wav"
-    path.write_bytes(serving.wav_bytes(serving.speech(9.0)))
+    path.write_bytes(serving.wav_bytes(serving.speech(12.0)))
     return path
 
 
@@ -109,7 +109,7 @@ def test_a_wav_file_streams_and_moves_the_figure_live(browser, server, talk):
         moving = page.canvas()  # frames arrive while the speech is still being sent
         assert page.status()["state"] == "streaming"
         page.wait_for(state_is("done"))
-        assert page.status() == {"state": "done", "frames": 135, "text": "done: 135 frames (9.00 s)"}
+        assert page.status() == {"state": "done", "frames": 180, "text": "done: 180 frames (12.00 s)"}
         lag = page.lag()
         assert float(lag["p95"]) > 0 and lag["text"].startswith("lag: ")
         assert np.abs(moving - rest).sum() > 0 and np.abs(page.canvas() - moving).sum() > 0

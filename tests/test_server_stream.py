@@ -130,7 +130,7 @@ def test_more_streams_than_the_limit_are_refused_at_once(server):
     with connect(server.ws_url) as first, connect(server.ws_url) as second:
         for ws in (first, second):
             ws.send(json.dumps(START))
-            assert json.loads(ws.recv(timeout=60))["type"] == "ready"
+            assert json.loads(ws.recv(timeout=60))["type"] == "ready"  # both places are free by now
         with connect(server.ws_url) as third:
             [error] = serving.until_close(third, timeout=10)
             assert error["message"] == "the server is serving its limit of 2 streams; try again later"

@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from ohgesture.features.audio import SAMPLE_RATE
 from ohgesture.pipeline import GesturePipeline
 
 
 def model_info(pipe: GesturePipeline) -> dict:
     """Family, frame rate, clip length, the output skeleton (joint names in output order, their parents
-    and rest offsets, enough to pose it), labels, audio features, text use and the stream modes."""
+    and rest offsets, enough to pose it, and the mannequin the page draws on it), labels, audio
+    features, text use and the stream modes."""
+    from ohgesture.render.body import body
     from ohgesture.streaming import stream_modes
 
     skeleton = pipe.full_skeleton.reordered(pipe.full_skeleton.depth_first_order())
@@ -21,6 +25,8 @@ def model_info(pipe: GesturePipeline) -> dict:
         "joints": skeleton.names,
         "parents": skeleton.parents.tolist(),
         "offsets": skeleton.offsets.tolist(),
+        "end_sites": {str(joint): np.asarray(site).tolist() for joint, site in skeleton.end_sites.items()},
+        "body": _mannequin(body(skeleton)),
         "emotions": pipe.labels.names,
         "speakers": list(record.get("speakers") or []),
         "audio_features": list(record["audio_features"]),
@@ -28,3 +34,10 @@ def model_info(pipe: GesturePipeline) -> dict:
         "stream_modes": stream_modes(pipe),
         "sample_rate": SAMPLE_RATE,
     }
+
+
+def _mannequin(mannequin) -> dict:
+    """The mannequin of :mod:`ohgesture.render.body`: bones as (parent, end) pairs (``end`` < 0: the
+    End Site of joint ``-1 - end``), their radii, and the head sphere in the head joint's frame."""
+    return {"bones": mannequin.bones.tolist(), "radii": mannequin.radii.tolist(), "head": mannequin.head,
+            "head_radius": mannequin.head_radius, "head_offset": mannequin.head_offset.tolist()}

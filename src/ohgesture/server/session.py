@@ -2,8 +2,9 @@
 
 The model's work (``GestureStream.push`` / ``end``, and turning the chunks into JSON) runs on a thread
 of the session's own, so the event loop keeps reading every session's audio and answering health
-checks. Audio that arrives while the thread is busy is queued and handed over in one piece at the next
-push, so a stream that falls behind catches up instead of piling up work.
+checks. Audio is pushed a quarter of a second or more at a time; what arrives while the thread is busy
+is queued and handed over in one piece at the next push, so a stream that falls behind catches up
+instead of piling up work.
 """
 
 from __future__ import annotations
@@ -45,6 +46,9 @@ from ohgesture.server.settings import ServeSettings
 
 logger = logging.getLogger("ohgesture.server")
 END = None  # queued after the last audio when the client sends the end message
+# Each push has a fixed cost besides its audio's (20 s in 100 ms pieces cost twice the CPU of 1 s pieces
+# on this project's 2-core machine): smaller pieces wait for more, which delays a frame by at most this.
+PUSH_SECONDS = 0.25
 
 
 class Sessions:
@@ -93,9 +97,14 @@ async def serve_stream(websocket: WebSocket, pipe: GesturePipeline, info: dict, 
                                            f"{sessions.limit} streams; try again later"))
         return
     executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ohgesture-stream")
+
+    async def release() -> None:
+        # A push still running finishes before the place is given to someone else.
+        await asyncio.to_thread(executor.shutdown, wait=True)
+        sessions.close(stop)
+
     try:
         await _run(websocket, pipe, info, settings, stop, executor)
-        await websocket.close(CLOSE_NORMAL)
     except StreamError as error:
         await _fail(websocket, error)
     except WebSocketDisconnect:
@@ -103,10 +112,11 @@ async def serve_stream(websocket: WebSocket, pipe: GesturePipeline, info: dict, 
     except Exception as error:
         logger.exception("stream failed")
         await _fail(websocket, StreamError(CLOSE_INTERNAL, f"internal error: {error}"))
+    else:
+        await release()  # before the close, so a client that reconnects at once finds its place free
+        await websocket.close(CLOSE_NORMAL)
     finally:
-        # A push still running finishes before the slot is given to someone else.
-        await asyncio.to_thread(executor.shutdown, wait=True)
-        sessions.close(stop)
+        await release()
 
 
 async def _run(websocket: WebSocket, pipe: GesturePipeline, info: dict, settings: ServeSettings,
@@ -120,7 +130,7 @@ async def _run(websocket: WebSocket, pipe: GesturePipeline, info: dict, settings
     await websocket.send_text(dumps(ready_message(info, start)))
     queue: asyncio.Queue[np.ndarray | None] = asyncio.Queue()
     receiver = asyncio.create_task(_receive_audio(websocket, queue, settings.idle_timeout))
-    generator = asyncio.create_task(_generate(websocket, stream, queue, executor))
+    generator = asyncio.create_task(_generate(websocket, stream, queue, executor, start.sample_rate))
     try:
         await _unless_stopped(stop, _first_failure_or(generator, receiver))
     finally:
@@ -194,16 +204,20 @@ async def _receive_audio(websocket: WebSocket, queue: asyncio.Queue, idle_timeou
                                                  'binary messages, then {"type": "end"})')
 
 
-async def _generate(websocket: WebSocket, stream, queue: asyncio.Queue, executor: ThreadPoolExecutor) -> None:
-    """Push the queued audio as it comes, send each final chunk, then flush and send ``done``."""
+async def _generate(websocket: WebSocket, stream, queue: asyncio.Queue, executor: ThreadPoolExecutor,
+                    sample_rate: int) -> None:
+    """Push the queued audio in pieces of at least :data:`PUSH_SECONDS`, send each final chunk, then
+    flush and send ``done``."""
     sent = 0
     ended = False
     while not ended:
-        parts = [await queue.get()]
-        while not queue.empty():
-            parts.append(queue.get_nowait())
-        ended = parts[-1] is END
-        audio = [part for part in parts if part is not END]
+        audio: list[np.ndarray] = []
+        while not ended and (not audio or sum(map(len, audio)) < PUSH_SECONDS * sample_rate):
+            audio.append(await queue.get())
+            while not queue.empty():
+                audio.append(queue.get_nowait())
+            ended = audio[-1] is END
+            audio = [part for part in audio if part is not END]
         if audio:
             sent = await _send(websocket, await _off_loop(executor, partial(_encoded, stream.push,
                                                                              np.concatenate(audio), sent)))

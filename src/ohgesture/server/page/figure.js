@@ -1,14 +1,18 @@
 "use strict";
 // The character: the model's skeleton posed by forward kinematics from the streamed local rotations
-// (quaternions w, x, y, z) and root positions, drawn as a stick figure through a perspective camera.
+// (quaternions w, x, y, z) and root positions, drawn as the project's mannequin (ohgesture.render.body:
+// a thick stroke per bone, a disc for the head) through a perspective camera, far parts first.
 window.Figure = class Figure {
   constructor(canvas, model) {
     this.context = canvas.getContext("2d");
     this.canvas = canvas;
     this.parents = model.parents;
     this.offsets = model.offsets;
-    this.names = model.joints;
-    const rest = this.pose({ root: model.offsets[0], rotations: model.parents.map(() => [1, 0, 0, 0]) });
+    this.endSites = model.end_sites;
+    this.body = model.body;
+    this.sides = model.joints.map((name) => (/^(left|l_|l(?=[A-Z]))|_l$/i.test(name) ? 1
+      : /^(right|r_|r(?=[A-Z]))|_r$/i.test(name) ? -1 : 0));
+    const rest = this.pose(this.restFrame()).positions;
     const low = [0, 1, 2].map((a) => Math.min(...rest.map((p) => p[a])));
     const high = [0, 1, 2].map((a) => Math.max(...rest.map((p) => p[a])));
     this.target = low.map((v, a) => (v + high[a]) / 2);
@@ -17,44 +21,62 @@ window.Figure = class Figure {
     this.pitch = (8 * Math.PI) / 180;
   }
 
-  // Global positions (J x 3): rotations compose down the chain, offsets turn with the parent.
+  restFrame() {
+    return { root: this.offsets[0], rotations: this.parents.map(() => [1, 0, 0, 0]) };
+  }
+
+  // Global rotations and positions (J x 4, J x 3): rotations compose down the chain, offsets turn
+  // with the parent.
   pose(frame) {
-    const global = [];
+    const rotations = [];
     const positions = [];
     this.parents.forEach((parent, j) => {
       const local = frame.rotations[j];
       if (parent < 0) {
-        global.push(local);
+        rotations.push(local);
         positions.push(frame.root.slice());
       } else {
-        global.push(multiply(global[parent], local));
-        const offset = rotate(global[parent], this.offsets[j]);
+        rotations.push(multiply(rotations[parent], local));
+        const offset = rotate(rotations[parent], this.offsets[j]);
         positions.push(positions[parent].map((v, a) => v + offset[a]));
       }
     });
-    return positions;
+    return { rotations, positions };
+  }
+
+  // A point fixed in joint j's frame (an End Site, the head's centre), in the world.
+  attached({ rotations, positions }, j, offset) {
+    const turned = rotate(rotations[j], offset);
+    return positions[j].map((v, a) => v + turned[a]);
   }
 
   draw(frame) {
     const { context, canvas } = this;
     context.clearRect(0, 0, canvas.width, canvas.height);
-    if (!frame) return;
-    const points = this.pose(frame).map((p) => this.project(p));
-    context.lineWidth = 3;
-    context.lineCap = "round";
-    this.parents.forEach((parent, j) => {
-      if (parent < 0) return;
-      const side = /^(left|l_|l(?=[A-Z]))/i.test(this.names[j]) ? "#2c6fbb"
-        : /^(right|r_|r(?=[A-Z]))/i.test(this.names[j]) ? "#d1495b" : "#3a3a3a";
-      context.strokeStyle = side;
-      context.beginPath();
-      context.moveTo(points[parent][0], points[parent][1]);
-      context.lineTo(points[j][0], points[j][1]);
-      context.stroke();
+    const posed = this.pose(frame || this.restFrame());
+    const shapes = this.body.bones.map(([parent, end], b) => {
+      const tip = end >= 0 ? posed.positions[end] : this.attached(posed, -1 - end, this.endSites[-1 - end]);
+      return { from: this.project(posed.positions[parent]), to: this.project(tip), radius: this.body.radii[b],
+        side: this.sides[parent] };
     });
+    if (this.body.head >= 0) {
+      const centre = this.project(this.attached(posed, this.body.head, this.body.head_offset));
+      shapes.push({ from: centre, to: centre, radius: this.body.head_radius, side: 0 });
+    }
+    shapes.sort((a, b) => a.from[2] + a.to[2] - b.from[2] - b.to[2]); // far (small depth) first
+    context.lineCap = "round";
+    for (const shape of shapes) {
+      const scale = (shape.from[3] + shape.to[3]) / 2;
+      context.strokeStyle = { 1: "#6f8fb8", "-1": "#c77b82", 0: "#8a8a84" }[shape.side];
+      context.lineWidth = Math.max(1.5, 2 * shape.radius * scale);
+      context.beginPath();
+      context.moveTo(shape.from[0], shape.from[1]);
+      context.lineTo(shape.to[0] + 0.01, shape.to[1]); // a zero-length round stroke is a disc
+      context.stroke();
+    }
   }
 
-  // Orbit camera round the rest pose's centre, y up; the figure fills most of the canvas.
+  // Orbit camera round the rest pose's centre, y up: [x, y, depth (towards the camera), pixels per unit].
   project(point) {
     const [x, y, z] = point.map((v, a) => v - this.target[a]);
     const cy = Math.cos(this.yaw), sy = Math.sin(this.yaw), cp = Math.cos(this.pitch), sp = Math.sin(this.pitch);
@@ -63,8 +85,8 @@ window.Figure = class Figure {
     const y2 = cp * y - sp * z1;
     const z2 = sp * y + cp * z1;
     const distance = 3 * this.radius;
-    const scale = (0.45 * this.canvas.height * distance) / (this.radius * (distance - z2));
-    return [this.canvas.width / 2 + x1 * scale, this.canvas.height / 2 - y2 * scale];
+    const scale = (0.42 * this.canvas.height * distance) / (this.radius * (distance - z2));
+    return [this.canvas.width / 2 + x1 * scale, this.canvas.height / 2 - y2 * scale, z2, scale];
   }
 };
 

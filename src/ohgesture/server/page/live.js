@@ -20,7 +20,7 @@
   function setup(info) {
     model = info;
     figure = new Figure(element("view"), info);
-    figure.draw({ root: info.offsets[0], rotations: info.parents.map(() => [1, 0, 0, 0]) });
+    figure.draw(null);
     element("model").textContent = `${info.family}, ${info.fps} fps, ${info.joints.length} joints`;
     for (const name of info.emotions) element("emotion").add(new Option(name, name));
     for (const mode of info.stream_modes) element("mode").add(new Option(mode, mode));
