@@ -130,9 +130,9 @@ def test_long_audio_keeps_memory_flat(pipe):
         peaks.append(tracemalloc.get_traced_memory()[1])
         tracemalloc.stop()
         assert frames == round(len(audio) / SAMPLE_RATE * pipe.fps)
-    # Two more minutes may cost arrays of the audio's size (features, frames), not the analysis of the
-    # whole audio at once nor the motion of every clip kept together: one minute alone peaks far higher.
-    assert peaks[1] - peaks[0] < 3 * 2 * minute.nbytes < peaks[0]
+    # The features are computed window by window as the clips need them, and each chunk is handed out:
+    # two more minutes hold nothing more (less than a quarter of one minute's samples).
+    assert 0 < peaks[1] - peaks[0] < minute.nbytes / 4 or peaks[1] <= peaks[0]
 
 
 def test_silent_audio_gives_valid_calm_motion(pipe):

@@ -30,7 +30,8 @@ from ohgesture.conditioning import Conditioning
 from ohgesture.data.normalize import denormalize, normalize
 from ohgesture.diffusion import Known, make_schedule
 from ohgesture.errors import OhgestureError
-from ohgesture.features.audio import AcousticSettings, acoustic_features, load_audio, motion_frame_count
+from ohgesture.features.audio import SAMPLE_RATE, AcousticSettings, load_audio, motion_frame_count
+from ohgesture.features.incremental import AcousticStream, FeatureStream, SpeechStream, WindowedStream
 from ohgesture.features.labels import LabelSet
 from ohgesture.features.text import Word, read_transcript, text_features
 from ohgesture.models.registry import build_model
@@ -88,6 +89,9 @@ class GesturePipeline:
                 f"clips of {self.clip_frames} frames are too short for "
                 f"{self.overlap} overlapping and {self.seed_frames} seed frames",
             )
+        self._speech_encoder = None
+        # the share of training windows whose audio was hidden after a random point (0: none)
+        self.audio_lookahead = float(record["train_config"]["data"].get("audio_lookahead", 0.0))
         self.schedule = make_schedule(
             record["train_config"]["diffusion"]["schedule"], record["train_config"]["diffusion"]["steps"]
         )
@@ -98,27 +102,45 @@ class GesturePipeline:
 
     # -- features ---------------------------------------------------------------------------------
 
-    def audio_features(self, audio: np.ndarray) -> np.ndarray:
-        """(T, Da) normalised speech features of 16 kHz audio, as the model was trained on."""
-        frames = motion_frame_count(len(audio), self.fps)
-        parts = []
+    def feature_stream(self) -> FeatureStream:
+        """Incremental speech features as the model was trained on (not yet normalised).
+
+        The pipeline's offline features are this stream's rows with all the audio pushed at once, so
+        a live stream and a call on the whole file see the same features, bit for bit.
+        """
+        streams: dict[str, WindowedStream] = {}
         for name in self.record["audio_features"]:
             if name == "acoustic":
                 settings = AcousticSettings(**(self.record.get("acoustic_settings") or {}))
-                values = acoustic_features(audio, self.fps, frames, settings)
+                streams[name] = AcousticStream(settings, self.fps)
             else:
-                from ohgesture.features.speech_encoder import make_speech_encoder
+                streams[name] = SpeechStream(self.speech_encoder(), self.fps)
+        return FeatureStream(streams, self.fps)
 
-                preprocess = self.record["preprocess"]
-                encoder = make_speech_encoder(
-                    preprocess["speech_encoder"],
-                    preprocess["speech_encoder_path"],
-                    preprocess["speech_encoder_layer"],
-                    device=str(self.device),
-                )
-                values = encoder.features(audio, self.fps, frames)
-            parts.append(normalize(values, self.statistics, name))
-        return np.concatenate(parts, axis=-1)
+    def speech_encoder(self):
+        """The checkpoint's speech encoder, loaded once."""
+        if self._speech_encoder is None:
+            from ohgesture.features.speech_encoder import make_speech_encoder
+
+            preprocess = self.record["preprocess"]
+            self._speech_encoder = make_speech_encoder(
+                preprocess["speech_encoder"],
+                preprocess["speech_encoder_path"],
+                preprocess["speech_encoder_layer"],
+                device=str(self.device),
+            )
+        return self._speech_encoder
+
+    def normalized(self, rows: dict[str, np.ndarray]) -> np.ndarray:
+        """(T, Da): each feature's rows normalised with the training statistics, side by side."""
+        return np.concatenate([normalize(rows[name], self.statistics, name) for name in rows], axis=-1)
+
+    def audio_features(self, audio: np.ndarray) -> np.ndarray:
+        """(T, Da) normalised speech features of 16 kHz audio, as the model was trained on."""
+        features = self.feature_stream()
+        features.push(np.asarray(audio, np.float32))
+        features.end()
+        return self.normalized(features.rows(0, features.total_frames))
 
     def text_features(self, words: Sequence[Word], frames: int) -> np.ndarray | None:
         return text_features(words, self.fps, frames) if self.record["text"] else None
@@ -144,24 +166,49 @@ class GesturePipeline:
         """
         return concatenate(list(self.stream(audio, transcript, **options)))
 
-    def stream(self, audio, transcript=None, *, asr: bool = False, **controls) -> Iterator[Motion]:
+    def stream(
+        self, audio, transcript=None, *, asr: bool = False, progress=None, **controls
+    ) -> Iterator[Motion]:
         """Yield the motion in chunks as clips finish; together they are exactly a full call's frames.
 
+        The features are computed clip by clip as the clips need them (a second of audio at a time),
+        so the first chunk comes after about two clips' worth of work, however long the audio.
         ``transcript``: a transcript file (TextGrid, JSON, TSV, text); ``asr``: transcribe the speech
         instead. ``controls``: those of :meth:`stream_features`.
         """
         samples = load_audio(audio) if isinstance(audio, str | os.PathLike) else np.asarray(audio, np.float32)
-        words = self._words(samples, transcript, asr)
-        audio_features = self.audio_features(samples)
-        frames = len(audio_features)
+        frames = motion_frame_count(len(samples), self.fps)
         if frames < 1:
             raise OhgestureError("the audio is shorter than one motion frame")
-        yield from self.stream_features(audio_features, self.text_features(words, frames), **controls)
+        words = self._words(samples, transcript, asr)
+        text = self.text_features(words, frames)
+        clips = ClipStream(self, self.request(frames, **controls), _rows_of(text), progress, frames)
+        features = StreamedFeatures(self, self.feature_stream())
+        for first in range(0, len(samples), SAMPLE_RATE):
+            features.push(samples[first : first + SAMPLE_RATE])
+            yield from clips.run(features)
+        features.end(frames)
+        yield from clips.run(features)
 
     def stream_features(
         self,
         audio_features: np.ndarray,
         text_features: np.ndarray | None = None,
+        *,
+        progress=None,
+        **controls,
+    ) -> Iterator[Motion]:
+        """:meth:`stream` from precomputed, normalised features (T, Da) and (T, Dt) (evaluation uses it).
+
+        ``controls``: those of :meth:`request`; ``progress(done, total)`` after each clip.
+        """
+        frames = len(audio_features)
+        clips = ClipStream(self, self.request(frames, **controls), _rows_of(text_features), progress, frames)
+        yield from clips.run(PrecomputedFeatures(audio_features))
+
+    def request(
+        self,
+        frames: int | None = None,
         *,
         emotion: str | None = None,
         emotion_to: str | None = None,
@@ -173,49 +220,16 @@ class GesturePipeline:
         seed_bvh=None,
         edit_joints=None,
         reference=None,
-        progress=None,
-    ) -> Iterator[Motion]:
-        """:meth:`stream` from precomputed, normalised features (T, Da) and (T, Dt) (evaluation uses it).
+    ) -> Request:
+        """The generation controls, checked and resolved (``frames``: the output's length, if known).
 
         ``emotion``: a name of the checkpoint's label set (None: the null emotion; EMoG reads it from
         the audio); ``guidance``: gamma of classifier-free guidance (Eq. 1.9, 1 = the conditional
         model); ``emotion_to`` and ``mix``: interpolate between two emotions (mix 1 = ``emotion``);
         ``steps`` and ``sampler`` ("ddim" or "ddpm"); ``seed``: same seed, same motion; ``seed_bvh``: a
         motion (BVH path or Motion) whose end the gestures start from; ``edit_joints`` (names or
-        groups) with ``reference``: regenerate only those joints of the reference; ``progress(done,
-        total)`` after each clip.
+        groups) with ``reference``: regenerate only those joints of the reference (needs ``frames``).
         """
-        frames = len(audio_features)
-        request = self._request(
-            frames, emotion, emotion_to, mix, guidance, steps, sampler, seed, seed_bvh, edit_joints, reference
-        )
-        yield from self._generate(audio_features, text_features, request, progress)
-
-    def _words(self, samples: np.ndarray, transcript, asr: bool) -> list[Word]:
-        if not self.record["text"]:
-            return []
-        if transcript is not None:
-            return read_transcript(transcript, samples)
-        if asr:
-            from ohgesture.features.asr import transcribe
-
-            return transcribe(samples)
-        return []
-
-    def _request(
-        self,
-        frames,
-        emotion,
-        emotion_to,
-        mix,
-        guidance,
-        steps,
-        sampler,
-        seed,
-        seed_bvh,
-        edit_joints,
-        reference,
-    ) -> Request:
         emotion_id = -1 if emotion is None else self.labels.id(emotion)
         target = None if emotion_to is None else self.labels.id(emotion_to)
         if (target is None) != (mix is None):
@@ -229,6 +243,8 @@ class GesturePipeline:
         if edit_joints is not None:
             if reference is None:
                 raise OhgestureError("editing joints needs a reference motion to keep the rest from")
+            if frames is None:
+                raise OhgestureError("editing joints needs the whole audio (it is not available live)")
             reference_motion = _motion(reference)
             reference_features = _fit_frames(self.motion_features(reference_motion), frames)
             mask = np.zeros(self.skeleton.num_joints, dtype=bool)
@@ -247,56 +263,42 @@ class GesturePipeline:
             reference_motion,
         )
 
-    def _generate(
-        self, audio: np.ndarray, text: np.ndarray | None, request: Request, progress
-    ) -> Iterator[Motion]:
-        """Clip after clip; each chunk is yielded once the next clip has been blended into its end."""
-        frames = len(audio)
-        starts = clip_starts(frames, self.clip_frames, self.overlap)
-        previous = previous_features = None
-        previous_start = emitted = 0
-        if progress is not None:
-            progress(0, len(starts))
-        for index, start in enumerate(starts):
-            stop = min(start + self.clip_frames, frames)
-            features = self._sample(index, start, stop, audio, text, request, previous_features)
-            offset = start - previous_start
-            clip = self._decode(features, previous, offset)
-            if index == 0 and request.seed_features is not None:
-                clip = crossfade(self._held(request.seed_features[-1], self.overlap or 1), clip)
-            if previous is not None:
-                clip = crossfade(previous.slice(offset, previous.num_frames), clip)
-                yield self._output(previous.slice(emitted - previous_start, offset), request, emitted)
-                emitted = start
-            previous, previous_features, previous_start = clip, features, start
-            if progress is not None:
-                progress(index + 1, len(starts))
-        yield self._output(previous.slice(emitted - previous_start, previous.num_frames), request, emitted)
+    def _words(self, samples: np.ndarray, transcript, asr: bool) -> list[Word]:
+        if not self.record["text"]:
+            return []
+        if transcript is not None:
+            return read_transcript(transcript, samples)
+        if asr:
+            from ohgesture.features.asr import transcribe
+
+            return transcribe(samples)
+        return []
 
     def _sample(
         self,
         index: int,
         start: int,
-        stop: int,
         audio: np.ndarray,
         text: np.ndarray | None,
         request: Request,
         previous: np.ndarray | None,
+        offset: int,
     ) -> np.ndarray:
-        """One clip of normalised features (N, J, C)."""
-        length = stop - start
+        """One clip of normalised features (N, J, C) from its audio (N, Da) and text (N, Dt) rows;
+        ``previous``: the last clip's features, which started ``offset`` frames before this one."""
+        length = len(audio)
         device = self.device
         as_batch = lambda values: torch.from_numpy(np.ascontiguousarray(values))[None].to(device)  # noqa: E731
-        seed_tokens, overlap_values = self._seed(index, request, previous)
+        seed_tokens, overlap_values = self._seed(index, request, previous, offset)
         cond = Conditioning(
-            audio=as_batch(audio[start:stop]),
-            text=None if text is None else as_batch(text[start:stop]),
+            audio=as_batch(audio),
+            text=None if text is None else as_batch(text),
             emotion=torch.tensor([request.emotion], device=device),
             speaker=torch.tensor([-1], device=device),
             seed=None if seed_tokens is None else as_batch(seed_tokens),
             seed_mask=None if seed_tokens is None else torch.tensor([True], device=device),
         )
-        known = self._known(length, start, stop, request, overlap_values)
+        known = self._known(length, start, start + length, request, overlap_values)
         generator = torch.Generator(device).manual_seed(
             int(np.random.SeedSequence([request.seed, index]).generate_state(1)[0])
         )
@@ -316,22 +318,25 @@ class GesturePipeline:
         )
         return clip[0].cpu().numpy()
 
-    def _seed(self, index: int, request: Request, previous: np.ndarray | None):
+    def _seed(self, index: int, request: Request, previous: np.ndarray | None, offset: int):
         """(OHGesture's seed condition (S, J, C), or None; EMoG's frames to inpaint at the start, or None).
 
         OHGesture's seed is the S frames just before the clip, as in training: the seed pose's last
-        frames for the first clip, then the previous clip's frames before the overlap. EMoG fixes its
-        first 4 frames by inpainting: the seed pose's last frames, then the previous clip's last frames.
+        frames for the first clip, then the previous clip's frames before this clip's start. EMoG fixes
+        its first 4 frames by inpainting: the seed pose's last frames, then the previous clip's frames
+        there.
         """
         if self.model.seed_gesture:
             if index == 0:
                 source = request.seed_features
             else:
-                end = len(previous) - self.overlap
-                source = previous[end - self.seed_frames : end]
+                source = previous[max(offset - self.seed_frames, 0) : offset]
             return (None if source is None else _fit_frames(source, self.seed_frames, pad_front=True)), None
-        source = request.seed_features if index == 0 else previous
-        return None, (None if source is None else source[-EMOG_OVERLAP:])
+        if index == 0:
+            source = None if request.seed_features is None else request.seed_features[-EMOG_OVERLAP:]
+        else:
+            source = previous[offset : offset + EMOG_OVERLAP]
+        return None, source
 
     def _known(
         self, length: int, start: int, stop: int, request: Request, overlap_values: np.ndarray | None
@@ -373,6 +378,157 @@ class GesturePipeline:
             )
             reference = _fit_motion(reference, motion.num_frames)
         return expand_motion(motion, self.full_skeleton, reference)
+
+
+class ClipStream:
+    """The pipeline's clip schedule, run as the features arrive: each clip is sampled once its inputs
+    are there, and its frames are handed out as soon as no later clip changes them.
+
+    Exact (``lookahead=None``): the offline schedule (:func:`clip_starts`); a clip is sampled when the
+    features of all its frames are final, and its frames before the next clip's start are yielded
+    when that next clip is known (the full call and :meth:`GesturePipeline.stream` are this).
+    Look-ahead ``L`` frames: a clip every ``hop = max(L, overlap)`` frames, sampled as soon as the
+    audio reaches ``L`` frames past the ``hop`` frames it emits; it sees the audio up to there and
+    zeros after (the normalised mean: how ``data.audio_lookahead`` hides the audio in training). Its
+    first ``overlap`` frames are cross-faded from the previous clip, which seeds it as offline.
+    """
+
+    def __init__(self, pipe: GesturePipeline, request: Request, text, progress=None,
+                 frames: int | None = None, lookahead: int | None = None):
+        self.pipe, self.request, self.text, self.progress = pipe, request, text, progress
+        self.lookahead = lookahead
+        self.hop = None if lookahead is None else max(lookahead, pipe.overlap, 1)
+        self.index = 0
+        self.previous: Motion | None = None
+        self.previous_features: np.ndarray | None = None
+        self.previous_start = self.emitted = 0
+        self.finished = False
+        self.total_clips = None
+        if frames is not None and lookahead is None:
+            self.total_clips = len(clip_starts(frames, pipe.clip_frames, pipe.overlap))
+        if progress is not None and self.total_clips is not None:
+            progress(0, self.total_clips)
+
+    def run(self, features) -> Iterator[Motion]:
+        """Sample every clip whose inputs ``features`` now hold; yield the chunks that became final."""
+        while not self.finished and (clip := self._next_clip(features)) is not None:
+            yield from self._add(*clip, features)
+        if features.total_frames is not None and not self.finished:
+            self.finished = True
+            if self.lookahead is None:
+                yield self._rest_of_previous(self.previous.num_frames)
+
+    def _next_clip(self, features) -> tuple[int, np.ndarray] | None:
+        """(start, audio rows (N, Da)) of the next clip, if its inputs are there."""
+        pipe, total = self.pipe, features.total_frames
+        if self.lookahead is None:
+            known = total if total is not None else features.frames
+            starts = clip_starts(known, pipe.clip_frames, pipe.overlap)
+            if total is None:
+                starts = starts[:-1]  # the last clip so far may move once the audio's length is known
+            if self.index >= len(starts):
+                return None
+            start = starts[self.index]
+            return start, features.audio(start, min(start + pipe.clip_frames, known))
+        start = self.index * self.hop
+        if total is not None:
+            if start >= total:
+                self.finished = True
+                return None
+            audio = features.audio(start, min(start + pipe.clip_frames, total))
+        else:
+            cut = start + self.hop + self.lookahead
+            if not features.reaches(cut):
+                return None
+            audio = features.audio_if_ended(start, cut)
+        hidden = np.zeros((pipe.clip_frames - len(audio), audio.shape[1]), np.float32)
+        return start, np.concatenate([audio, hidden])
+
+    def _add(self, start: int, audio: np.ndarray, features) -> Iterator[Motion]:
+        pipe, request = self.pipe, self.request
+        offset = start - self.previous_start
+        text = self.text(start, start + len(audio))
+        values = pipe._sample(self.index, start, audio, text, request, self.previous_features, offset)
+        clip = pipe._decode(values, self.previous, offset)
+        if self.index == 0 and request.seed_features is not None:
+            clip = crossfade(pipe._held(request.seed_features[-1], pipe.overlap or 1), clip)
+        if self.previous is not None:
+            blend_stop = self.previous.num_frames if self.lookahead is None else offset + pipe.overlap
+            clip = crossfade(self.previous.slice(offset, blend_stop), clip)
+            if self.lookahead is None:
+                yield self._rest_of_previous(offset)
+                self.emitted = start
+        if self.lookahead is not None:
+            stop = start + self.hop
+            if features.total_frames is not None:
+                stop = min(stop, features.total_frames)
+            yield self._chunk(clip.slice(0, stop - start), start)
+            self.emitted = stop
+        self.previous, self.previous_features, self.previous_start = clip, values, start
+        self.index += 1
+        features.release(start)
+        if self.progress is not None and self.total_clips is not None:
+            self.progress(self.index, self.total_clips)
+
+    def _rest_of_previous(self, stop: int) -> Motion:
+        """The previous clip's frames from the first not yet emitted to ``stop`` (clip-relative)."""
+        return self._chunk(self.previous.slice(self.emitted - self.previous_start, stop), self.emitted)
+
+    def _chunk(self, motion: Motion, first_frame: int) -> Motion:
+        return self.pipe._output(motion, self.request, first_frame)
+
+
+class PrecomputedFeatures:
+    """Normalised audio features (T, Da) computed beforehand: all final (evaluation uses them)."""
+
+    def __init__(self, audio: np.ndarray):
+        self.values = audio
+        self.frames = self.total_frames = len(audio)
+
+    def audio(self, start: int, stop: int) -> np.ndarray:
+        return self.values[start:stop]
+
+    def release(self, before_frame: int) -> None:
+        """Nothing to free: the caller holds the features."""
+
+
+class StreamedFeatures:
+    """A :class:`FeatureStream` read through the checkpoint's normalisation (what ClipStream reads)."""
+
+    def __init__(self, pipe: GesturePipeline, stream: FeatureStream):
+        self.pipe, self.stream = pipe, stream
+
+    @property
+    def frames(self) -> int:
+        return self.stream.frames
+
+    @property
+    def total_frames(self) -> int | None:
+        return self.stream.total_frames
+
+    def push(self, samples: np.ndarray) -> None:
+        self.stream.push(samples)
+
+    def end(self, total_frames: int | None = None) -> None:
+        self.stream.end(total_frames)
+
+    def reaches(self, frame: int) -> bool:
+        """Whether the audio received reaches the sample of frame ``frame``."""
+        return round(frame / self.pipe.fps * SAMPLE_RATE) <= self.stream.received
+
+    def audio(self, start: int, stop: int) -> np.ndarray:
+        return self.pipe.normalized(self.stream.rows(start, stop))
+
+    def audio_if_ended(self, start: int, cut: int) -> np.ndarray:
+        return self.pipe.normalized(self.stream.rows_if_ended(start, cut))
+
+    def release(self, before_frame: int) -> None:
+        self.stream.release(before_frame)
+
+
+def _rows_of(text: np.ndarray | None):
+    """The text rows of frames ``[start, stop)`` of a precomputed (T, Dt) array, or None."""
+    return lambda start, stop: None if text is None else text[start:stop]
 
 
 def clip_starts(frames: int, clip: int, overlap: int) -> list[int]:

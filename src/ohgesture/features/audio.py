@@ -329,3 +329,14 @@ def acoustic_features(
         return compute()
     key_settings = {"features": "acoustic", "fps": fps, "num_frames": num_frames, **settings.as_dict()}
     return cache.fetch(key_settings, audio, compute=compute)
+
+
+def acoustic_stretch(
+    audio: np.ndarray, fps: float, num_frames: int, settings: AcousticSettings
+) -> np.ndarray:
+    """The acoustic features of one stretch of audio analysed in a single pass, ``(num_frames, dim)``.
+
+    Row ``k`` is centred on sample ``round(k / fps * sr)`` of the stretch; the streaming windows of
+    :mod:`ohgesture.features.incremental` are computed with it.
+    """
+    return _compute_acoustic(np.ascontiguousarray(audio, dtype=np.float32), fps, num_frames, settings)

@@ -1,0 +1,158 @@
+"""Live streaming in the library: GestureStream's exact mode equals the offline pipeline bit for bit,
+however the audio is cut into pushes; resampled input does not depend on the cuts; bad use is refused."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ohgesture.config import load_config
+from ohgesture.data.preprocess import PreprocessSettings, preprocess
+from ohgesture.data.synthetic import SAMPLE_RATE, synthesize_take, write_corpus
+from ohgesture.errors import OhgestureError
+from ohgesture.pipeline import GesturePipeline, concatenate
+from ohgesture.streaming import GestureStream, stream_modes
+from ohgesture.train import Trainer
+from ohgesture.training_config import TrainConfig
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+CONTROLS = {"emotion": "happiness", "steps": 2, "seed": 5}
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    root = tmp_path_factory.mktemp("corpus")
+    write_corpus(root, takes=6, seconds=5, seed=4)
+    out = tmp_path_factory.mktemp("cache")
+    preprocess("folder", root, out, PreprocessSettings(fps=15.0, speech_encoder=None, text=False))
+    return out
+
+
+def trained(cache, tmp_path_factory, name: str, *overrides: str) -> GesturePipeline:
+    config = load_config(TrainConfig, CONFIGS / f"{name}_tiny.yaml",
+                         ["train.steps=4", "train.batch_size=8", *overrides])
+    out = tmp_path_factory.mktemp(name)
+    Trainer(config, cache, out).fit()
+    return GesturePipeline.from_pretrained(out / "checkpoint")
+
+
+@pytest.fixture(scope="module")
+def pipe(cache, tmp_path_factory):
+    return trained(cache, tmp_path_factory, "ohgesture")
+
+
+@pytest.fixture(scope="module")
+def emog(cache, tmp_path_factory):
+    """EMoG, whose clips continue by inpainting the shared frames (its tiny network is slow on CPU)."""
+    return trained(cache, tmp_path_factory, "emog", "train.steps=1", "train.batch_size=4")
+
+
+@pytest.fixture(scope="module")
+def speech():
+    return synthesize_take(30, seconds=9.7, seed=12).audio  # (N,) float32 at 16 kHz
+
+
+def pushed(stream: GestureStream, pcm: np.ndarray, sizes) -> list:
+    """Push ``pcm`` in pieces of the given sizes (cycled), then end; all chunks, checked to follow on."""
+    chunks, first = [], 0
+    for size in sizes:
+        if first >= len(pcm):
+            break
+        chunks += stream.push(pcm[first : first + size])
+        first += size
+    while first < len(pcm):
+        chunks += stream.push(pcm[first : first + sizes[-1]])
+        first += sizes[-1]
+    chunks += stream.end()
+    assert sum(c.num_frames for c in chunks) == stream.frames
+    return chunks
+
+
+def test_exact_stream_equals_the_offline_call_however_the_audio_is_pushed(pipe, speech):
+    offline = pipe(speech, **CONTROLS)
+    rng = np.random.default_rng(0)
+    ragged = [0, 1, 1, 7, 0, *rng.integers(0, 9000, 40).tolist(), 16000]
+    for sizes in ([len(speech)], [4000], ragged):
+        stream = GestureStream(pipe, **CONTROLS)
+        chunks = pushed(stream, speech, sizes)
+        assert stream.frames == round(len(speech) / SAMPLE_RATE * pipe.fps) == offline.num_frames
+        streamed = concatenate(chunks)
+        assert streamed.skeleton.names == offline.skeleton.names
+        assert np.array_equal(streamed.rotations, offline.rotations)
+        assert np.array_equal(streamed.root_positions, offline.root_positions)
+
+
+def test_exact_stream_equals_the_offline_call_for_emog(emog, speech):
+    audio = speech[: 5 * SAMPLE_RATE]
+    offline = emog(audio, **CONTROLS)
+    streamed = concatenate(pushed(GestureStream(emog, **CONTROLS), audio, [1, 0, 3333, 8000]))
+    assert np.array_equal(streamed.rotations, offline.rotations)
+
+
+def test_chunks_arrive_during_the_stream_about_one_clip_behind(pipe, speech):
+    stream = GestureStream(pipe, **CONTROLS)
+    behind = []
+    for first in range(0, len(speech), 1600):
+        stream.push(speech[first : first + 1600])
+        heard = round(min(first + 1600, len(speech)) / SAMPLE_RATE * pipe.fps)
+        behind.append(heard - stream.frames)
+    stream.end()
+    # a clip is sampled once its features are final (0.5 s of right context, 2 s windows); its
+    # frames go out when the next clip is known
+    bound = 2 * pipe.clip_frames + round(2.5 * pipe.fps)
+    assert max(behind) <= bound
+    assert behind[-1] < round(len(speech) / SAMPLE_RATE * pipe.fps)  # frames came before the end
+
+
+def test_int16_pcm_is_the_float_signal_over_32768(pipe, speech):
+    pcm = np.clip(np.round(speech * 32768), -32768, 32767).astype(np.int16)
+    from_int = concatenate(pushed(GestureStream(pipe, **CONTROLS), pcm, [3000]))
+    offline = pipe(pcm.astype(np.float32) / 32768, **CONTROLS)
+    assert np.array_equal(from_int.rotations, offline.rotations)
+
+
+def test_resampled_input_does_not_depend_on_how_it_is_cut(pipe, speech):
+    import soxr
+
+    rate = 44100
+    pcm = soxr.resample(speech, SAMPLE_RATE, rate).astype(np.float32)
+    whole = GestureStream(pipe, sample_rate=rate, **CONTROLS)
+    one = concatenate(pushed(whole, pcm, [len(pcm)]))
+    cut = GestureStream(pipe, sample_rate=rate, **CONTROLS)
+    many = concatenate(pushed(cut, pcm, [1, 441, 5000, 12345]))
+    assert whole.frames == cut.frames == round(len(pcm) / rate * pipe.fps)
+    assert np.array_equal(one.rotations, many.rotations)
+
+
+def test_bad_use_is_refused_with_a_clear_error(pipe, speech):
+    assert stream_modes(pipe) == ["exact"]
+    for rate in (0, -16000, 16000.5, "16000", 10_000_000):
+        with pytest.raises(OhgestureError, match="sample_rate"):
+            GestureStream(pipe, sample_rate=rate)
+    with pytest.raises(OhgestureError, match="lookahead"):
+        GestureStream(pipe, mode="lookahead")
+    with pytest.raises(OhgestureError, match="mode"):
+        GestureStream(pipe, mode="psychic")
+    with pytest.raises(OhgestureError, match="lookahead is for"):
+        GestureStream(pipe, lookahead=0.5)
+    with pytest.raises(OhgestureError, match=r"unknown|emotion"):
+        GestureStream(pipe, emotion="glee")
+    stream = GestureStream(pipe)
+    with pytest.raises(OhgestureError, match="mono"):
+        stream.push(np.zeros((100, 2), np.float32))
+    with pytest.raises(OhgestureError, match="int16"):
+        stream.push(np.zeros(100, np.int32))
+    with pytest.raises(OhgestureError, match="NaN"):
+        stream.push(np.array([0.0, np.nan], np.float32))
+    with pytest.raises(OhgestureError, match="numpy"):
+        stream.push([0.0, 0.1])
+    with pytest.raises(OhgestureError, match="before one motion frame"):
+        GestureStream(pipe).end()
+    stream.push(speech[:8000])
+    stream.end()
+    with pytest.raises(OhgestureError, match="ended"):
+        stream.push(speech[:100])
+    with pytest.raises(OhgestureError, match="ended"):
+        stream.end()
