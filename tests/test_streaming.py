@@ -1,8 +1,11 @@
 """Live streaming in the library: GestureStream's exact mode equals the offline pipeline bit for bit,
-however the audio is cut into pushes; resampled input does not depend on the cuts; bad use is refused."""
+however the audio is cut into pushes; frames handed out never depend on audio not yet pushed; the
+look-ahead mode hands them out half a second behind the audio; memory stays flat over 10 minutes;
+resampled input does not depend on the cuts; bad use is refused."""
 
 from __future__ import annotations
 
+import tracemalloc
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +44,12 @@ def trained(cache, tmp_path_factory, name: str, *overrides: str) -> GesturePipel
 @pytest.fixture(scope="module")
 def pipe(cache, tmp_path_factory):
     return trained(cache, tmp_path_factory, "ohgesture")
+
+
+@pytest.fixture(scope="module")
+def ahead(cache, tmp_path_factory):
+    """OHGesture trained with half its windows' audio hidden after a random frame."""
+    return trained(cache, tmp_path_factory, "ohgesture", "data.audio_lookahead=0.5")
 
 
 @pytest.fixture(scope="module")
@@ -99,9 +108,9 @@ def test_chunks_arrive_during_the_stream_about_one_clip_behind(pipe, speech):
         heard = round(min(first + 1600, len(speech)) / SAMPLE_RATE * pipe.fps)
         behind.append(heard - stream.frames)
     stream.end()
-    # a clip is sampled once its features are final (0.5 s of right context, 2 s windows); its
-    # frames go out when the next clip is known
-    bound = 2 * pipe.clip_frames + round(2.5 * pipe.fps)
+    # a clip is sampled once its features are final (2 s windows, 0.5 s of right context); the frames
+    # before it go out then
+    bound = 2 * pipe.clip_frames - pipe.overlap + round(2.5 * pipe.fps) + 1
     assert max(behind) <= bound
     assert behind[-1] < round(len(speech) / SAMPLE_RATE * pipe.fps)  # frames came before the end
 
@@ -156,3 +165,62 @@ def test_bad_use_is_refused_with_a_clear_error(pipe, speech):
         stream.push(speech[:100])
     with pytest.raises(OhgestureError, match="ended"):
         stream.end()
+
+
+def handed_out_by(stream: GestureStream, pcm: np.ndarray, upto: int, piece: int = 1000) -> np.ndarray:
+    """The rotations handed out once the first ``upto`` samples have been pushed (in pieces)."""
+    chunks = []
+    for first in range(0, upto, piece):
+        chunks += stream.push(pcm[first : min(first + piece, upto)])
+    return concatenate(chunks).rotations
+
+
+@pytest.mark.parametrize("mode", ["exact", "lookahead"])
+def test_frames_handed_out_do_not_depend_on_audio_not_yet_pushed(ahead, speech, mode):
+    upto = 8 * SAMPLE_RATE
+    other = speech.copy()
+    other[upto:] = np.random.default_rng(3).uniform(-0.5, 0.5, len(speech) - upto)
+    streams = [GestureStream(ahead, mode=mode, **CONTROLS) for _ in range(2)]
+    first = handed_out_by(streams[0], speech, upto)
+    second = handed_out_by(streams[1], other, upto)
+    assert len(first) > 0 and np.array_equal(first, second)
+    rest = [concatenate(stream.push(pcm[upto:]) + stream.end()).rotations
+            for stream, pcm in zip(streams, (speech, other), strict=True)]
+    assert not np.array_equal(*rest)  # the later audio does matter to the later frames
+
+
+def test_lookahead_hands_frames_out_half_a_second_behind_the_audio(ahead, speech):
+    assert stream_modes(ahead) == ["exact", "lookahead"]
+    stream = GestureStream(ahead, mode="lookahead", lookahead=0.5, **CONTROLS)
+    lookahead = round(0.5 * ahead.fps)
+    hop = max(lookahead, ahead.overlap)
+    behind = []
+    for first in range(0, len(speech), 800):
+        stream.push(speech[first : first + 800])
+        behind.append(round(min(first + 800, len(speech)) / SAMPLE_RATE * ahead.fps) - stream.frames)
+    stream.end()
+    assert stream.frames == round(len(speech) / SAMPLE_RATE * ahead.fps)
+    assert max(behind) <= hop + lookahead + 1
+    whole = GestureStream(ahead, mode="lookahead", lookahead=0.5, **CONTROLS)
+    many = GestureStream(ahead, mode="lookahead", lookahead=0.5, **CONTROLS)
+    one = concatenate(pushed(whole, speech, [len(speech)]))
+    ragged = concatenate(pushed(many, speech, [1, 0, 777, 5000, 3]))
+    assert np.array_equal(one.rotations, ragged.rotations)  # the same however the audio arrives
+    assert np.isfinite(one.rotations).all()
+
+
+@pytest.mark.slow
+def test_ten_minutes_streamed_keep_memory_flat(pipe):
+    minute = synthesize_take(31, seconds=60.0, seed=13).audio
+    stream = GestureStream(pipe, emotion="neutral", steps=2)
+    tracemalloc.start()
+    held = []
+    for _ in range(10):
+        for first in range(0, len(minute), 4000):
+            stream.push(minute[first : first + 4000])  # the chunks are handed on, not kept
+        held.append(tracemalloc.get_traced_memory()[0])
+    stream.end()
+    tracemalloc.stop()
+    assert stream.frames == round(600 * pipe.fps)
+    # what the stream holds after each minute: no growth beyond noise (a minute of samples is 3.8 MB)
+    assert max(held[1:]) - held[0] < minute.nbytes / 8, held

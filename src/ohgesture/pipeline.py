@@ -385,8 +385,8 @@ class ClipStream:
     are there, and its frames are handed out as soon as no later clip changes them.
 
     Exact (``lookahead=None``): the offline schedule (:func:`clip_starts`); a clip is sampled when the
-    features of all its frames are final, and its frames before the next clip's start are yielded
-    when that next clip is known (the full call and :meth:`GesturePipeline.stream` are this).
+    features of all its frames are final, and the previous clip's frames before its start are then
+    yielded (the full call and :meth:`GesturePipeline.stream` are this).
     Look-ahead ``L`` frames: a clip every ``hop = max(L, overlap)`` frames, sampled as soon as the
     audio reaches ``L`` frames past the ``hop`` frames it emits; it sees the audio up to there and
     zeros after (the normalised mean: how ``data.audio_lookahead`` hides the audio in training). Its
@@ -422,14 +422,16 @@ class ClipStream:
         """(start, audio rows (N, Da)) of the next clip, if its inputs are there."""
         pipe, total = self.pipe, features.total_frames
         if self.lookahead is None:
-            known = total if total is not None else features.frames
-            starts = clip_starts(known, pipe.clip_frames, pipe.overlap)
+            clip, known = pipe.clip_frames, total if total is not None else features.frames
             if total is None:
-                starts = starts[:-1]  # the last clip so far may move once the audio's length is known
+                # a clip whose frames are all final keeps its start however long the audio turns out
+                starts = [s for s in clip_starts(known + 2 * clip, clip, pipe.overlap) if s + clip <= known]
+            else:
+                starts = clip_starts(total, clip, pipe.overlap)
             if self.index >= len(starts):
                 return None
             start = starts[self.index]
-            return start, features.audio(start, min(start + pipe.clip_frames, known))
+            return start, features.audio(start, min(start + clip, known))
         start = self.index * self.hop
         if total is not None:
             if start >= total:
@@ -447,6 +449,9 @@ class ClipStream:
     def _add(self, start: int, audio: np.ndarray, features) -> Iterator[Motion]:
         pipe, request = self.pipe, self.request
         offset = start - self.previous_start
+        if self.previous is not None and self.lookahead is None:
+            yield self._rest_of_previous(offset)  # final: this clip only blends into frames after
+            self.emitted = start
         text = self.text(start, start + len(audio))
         values = pipe._sample(self.index, start, audio, text, request, self.previous_features, offset)
         clip = pipe._decode(values, self.previous, offset)
@@ -455,9 +460,6 @@ class ClipStream:
         if self.previous is not None:
             blend_stop = self.previous.num_frames if self.lookahead is None else offset + pipe.overlap
             clip = crossfade(self.previous.slice(offset, blend_stop), clip)
-            if self.lookahead is None:
-                yield self._rest_of_previous(offset)
-                self.emitted = start
         if self.lookahead is not None:
             stop = start + self.hop
             if features.total_frames is not None:

@@ -210,7 +210,8 @@ class Trainer:
         self.settings = WindowSettings(
             clip_frames=config.data.clip_frames, stride=config.data.stride, seed_frames=config.seed_frames,
             variable_length=config.data.variable_length, min_fraction=config.data.min_fraction,
-            audio_features=config.data.audio_features, text=config.data.text)
+            audio_features=config.data.audio_features, text=config.data.text,
+            audio_lookahead=config.data.audio_lookahead)
         self.dataset = WindowDataset(self.cache, "train", self.settings, seed=config.train.seed)
         self.record = run_config(config, self.cache)
         torch.manual_seed(config.train.seed)

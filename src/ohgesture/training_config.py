@@ -34,6 +34,9 @@ class DataSection:
     audio_features: tuple[str, ...] = ("acoustic", "speech")
     text: bool = True
     num_workers: int = 0
+    # Ours (both papers train on whole windows): the share of windows whose audio is hidden after a
+    # random frame, as a look-ahead stream hides the audio not yet spoken (see docs/streaming.md).
+    audio_lookahead: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -75,6 +78,9 @@ class TrainConfig:
         if self.model.name == "emog" and self.data.clip_frames > self.model.emog.clip_frames:
             raise ConfigError(f"data.clip_frames ({self.data.clip_frames}) exceeds model.emog.clip_frames "
                               f"({self.model.emog.clip_frames}): the joint-aware Transformer is fixed")
+        if not 0.0 <= self.data.audio_lookahead <= 1.0:
+            raise ConfigError(f"data.audio_lookahead is a share of the windows, between 0 and 1; "
+                              f"got {self.data.audio_lookahead}")
         if self.train.micro_batch and self.train.batch_size % self.train.micro_batch:
             raise ConfigError(f"train.batch_size ({self.train.batch_size}) must be a multiple of "
                               f"train.micro_batch ({self.train.micro_batch})")

@@ -191,6 +191,7 @@ def take_features(take: Take, mirrored: bool, joints: tuple[str, ...] | None,
 
 
 def _speech_arrays(audio: np.ndarray, frames: int, settings: PreprocessSettings) -> dict[str, np.ndarray]:
+    from ohgesture.features.incremental import speech_features
     from ohgesture.features.speech_encoder import make_speech_encoder
 
     arrays = {}
@@ -199,7 +200,7 @@ def _speech_arrays(audio: np.ndarray, frames: int, settings: PreprocessSettings)
     if settings.speech_encoder is not None:
         encoder = make_speech_encoder(settings.speech_encoder, settings.speech_encoder_path,
                                       settings.speech_encoder_layer)
-        arrays["speech"] = encoder.features(audio, settings.fps, frames)
+        arrays["speech"] = speech_features(encoder, audio, settings.fps, frames)  # the stream's windows
     return arrays
 
 

@@ -5,6 +5,10 @@ gesture ``s``), plus the aligned audio and text features and the take's labels. 
 safetensors, opened memory-mapped, so only the frames of the windows asked for are read: a 76-hour
 corpus does not have to fit in memory.
 
+With ``audio_lookahead`` (ours, for look-ahead streaming; both papers train on whole windows) that
+share of the windows has its audio features hidden after a random frame, uniform over the window:
+zeros, the normalised features' mean, as the stream shows the model audio not yet spoken.
+
 EMoG's variable-length strategy (``variable_length=True``): windows of 150 frames every 50 frames, each
 with a random proportional mask that keeps the first ``ceil(p * 150)`` frames, ``p`` uniform in
 ``[min_fraction, 1]``; ``mask`` marks the frames that count in the loss.
@@ -42,6 +46,7 @@ class WindowSettings:
     audio_features: tuple[str, ...] = ("acoustic", "speech")
     text: bool = True  # the transcript features, when the cache has them
     normalize: bool = True
+    audio_lookahead: float = 0.0  # share of windows whose audio is hidden after a random frame
 
 
 class Cache:
@@ -139,6 +144,7 @@ class WindowDataset(Dataset):
         audio = [self._normal(self.cache.read(take, name, start, stop), name) for name in self.audio_features]
         if audio:
             item["audio"] = np.concatenate(audio, axis=-1)
+            item["audio"][self._audio_cut(index, epoch):] = 0.0
         if self.settings.text and "text" in self.cache.index["features"]:
             item["text"] = self.cache.read(take, "text", start, stop)
         item["semantic"] = self.cache.read(take, "semantic", start, stop)
@@ -151,6 +157,14 @@ class WindowDataset(Dataset):
         if not self.settings.normalize or name not in NORMALIZED:
             return values.astype(np.float32)
         return normalize(values, self.cache.statistics, name)
+
+    def _audio_cut(self, index: int, epoch: int) -> int:
+        """The frame from which the window's audio is hidden (``clip_frames``: none), per epoch and item."""
+        clip = self.settings.clip_frames
+        rng = np.random.default_rng([self.seed, epoch, index, 1])  # apart from the variable-length draw
+        if self.settings.audio_lookahead == 0.0 or rng.uniform() >= self.settings.audio_lookahead:
+            return clip
+        return int(rng.integers(0, clip + 1))
 
     def _mask(self, index: int, epoch: int) -> np.ndarray:
         clip = self.settings.clip_frames

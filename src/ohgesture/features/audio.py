@@ -275,26 +275,58 @@ def _compute_acoustic(
     return np.concatenate([np.zeros((num_frames, 0)), *groups], axis=1).astype(np.float32)
 
 
-WINDOW_SECONDS = 60.0  # long audio is analysed window by window, so memory does not grow with it
-CONTEXT_SECONDS = 2.0  # audio on both sides of a window, so its edge frames see what a single pass sees
+# Audio is analysed in short windows on a fixed grid from its first sample, each with context, so that
+# a live stream computes exactly the rows a whole file gets (ohgesture.features.incremental) and the
+# model is trained on the features it is streamed, while memory stays flat in the audio's length.
+WINDOW_SECONDS = 2.0
+LEFT_CONTEXT_SECONDS = 2.0  # the pitch's voicing gate compares a frame with the loudest of the stretch
+RIGHT_CONTEXT_SECONDS = 0.5  # beyond the reach of the STFT, YIN and onset frames (64 ms) and the deltas
+
+
+@dataclass(frozen=True)
+class Stretch:
+    """The audio one window's rows are computed from: frames ``[begin, end)`` around ``[first, last)``,
+    samples ``[sample_start, sample_stop)``."""
+
+    first: int
+    last: int
+    begin: int
+    end: int
+    sample_start: int
+    sample_stop: int
+
+
+def window_stretch(
+    first: int, num_frames: int, num_samples: int, fps: float, sr: int = SAMPLE_RATE
+) -> Stretch:
+    """The stretch of the window starting at frame ``first`` of ``num_frames`` (``num_samples`` samples).
+
+    Frame ``k`` is centred on sample ``round(k / fps * sr)``; the window has ``WINDOW_SECONDS`` of
+    frames (fewer at the end) and ``LEFT_CONTEXT_SECONDS`` / ``RIGHT_CONTEXT_SECONDS`` of context.
+    """
+    last = min(first + round(WINDOW_SECONDS * fps), num_frames)
+    begin = max(first - round(LEFT_CONTEXT_SECONDS * fps), 0)
+    end = min(last + round(RIGHT_CONTEXT_SECONDS * fps), num_frames)
+    return Stretch(first, last, begin, end, round(begin / fps * sr), min(round(end / fps * sr), num_samples))
+
+
+def stretch_rows(samples: np.ndarray, stretch: Stretch, fps: float, settings: AcousticSettings) -> np.ndarray:
+    """The window's rows ``[first, last)`` from the stretch's ``samples``."""
+    rows = _compute_acoustic(samples, fps, stretch.end - stretch.begin, settings)
+    return rows[stretch.first - stretch.begin : stretch.last - stretch.begin]
 
 
 def _in_windows(audio: np.ndarray, fps: float, num_frames: int, settings: AcousticSettings) -> np.ndarray:
-    """:func:`_compute_acoustic` over windows of ``WINDOW_SECONDS`` with context, stitched by frame.
+    """:func:`_compute_acoustic` over the windows of :func:`window_stretch`, stitched by frame.
 
     Frames inside a window do not depend on where the window ends, except through the pitch's voicing
-    gate, which is relative to the loudest frame of the analysed stretch (here: window plus context).
+    gate (relative to the loudest frame of the stretch) and the onset picking (relative to the
+    stretch's strongest onset).
     """
-    window, context = round(WINDOW_SECONDS * fps), round(CONTEXT_SECONDS * fps)
-    if num_frames <= window + 2 * context:
-        return _compute_acoustic(audio, fps, num_frames, settings)
-    sr = settings.sample_rate
     parts = []
-    for first in range(0, num_frames, window):
-        last = min(first + window, num_frames)
-        begin, end = max(first - context, 0), min(last + context, num_frames)
-        samples = audio[round(begin / fps * sr):min(round(end / fps * sr), len(audio))]
-        parts.append(_compute_acoustic(samples, fps, end - begin, settings)[first - begin:last - begin])
+    for first in range(0, num_frames, round(WINDOW_SECONDS * fps)):
+        stretch = window_stretch(first, num_frames, len(audio), fps, settings.sample_rate)
+        parts.append(stretch_rows(audio[stretch.sample_start : stretch.sample_stop], stretch, fps, settings))
     return np.concatenate(parts)
 
 
@@ -308,10 +340,10 @@ def acoustic_features(
     """Acoustic features of mono ``audio`` at ``settings.sample_rate``, one row per motion frame.
 
     Returns ``(num_frames, settings.dim)`` float32; ``num_frames`` defaults to ``round(duration * fps)``.
-    Row ``k`` describes the audio around time ``k / fps``. Audio longer than a minute is analysed in
-    one-minute windows with two seconds of context each side (memory stays flat in the audio's
-    length). With a ``cache`` the result is stored under
-    the hash of the samples and settings, and a repeated call loads it.
+    Row ``k`` describes the audio around time ``k / fps``. The audio is analysed in windows of 2 s with
+    2 s of context before and 0.5 s after (:func:`window_stretch`), as a live stream computes them
+    (memory stays flat in the audio's length). With a ``cache`` the result is stored under the hash of
+    the samples and settings, and a repeated call loads it.
     """
     settings = settings or AcousticSettings()
     if fps <= 0:
@@ -327,16 +359,8 @@ def acoustic_features(
 
     if cache is None:
         return compute()
-    key_settings = {"features": "acoustic", "fps": fps, "num_frames": num_frames, **settings.as_dict()}
+    windows = (WINDOW_SECONDS, LEFT_CONTEXT_SECONDS, RIGHT_CONTEXT_SECONDS)
+    key_settings = {"features": "acoustic", "fps": fps, "num_frames": num_frames, "windows": windows,
+                    **settings.as_dict()}
     return cache.fetch(key_settings, audio, compute=compute)
 
-
-def acoustic_stretch(
-    audio: np.ndarray, fps: float, num_frames: int, settings: AcousticSettings
-) -> np.ndarray:
-    """The acoustic features of one stretch of audio analysed in a single pass, ``(num_frames, dim)``.
-
-    Row ``k`` is centred on sample ``round(k / fps * sr)`` of the stretch; the streaming windows of
-    :mod:`ohgesture.features.incremental` are computed with it.
-    """
-    return _compute_acoustic(np.ascontiguousarray(audio, dtype=np.float32), fps, num_frames, settings)

@@ -6,14 +6,15 @@ the same rows, bit for bit, whether they arrive all at once or one at a time. Th
 its offline features with these same streams (all audio pushed, then ended), so a live stream and a
 call on the whole file condition the model on identical features.
 
-- :class:`AcousticStream`: the acoustic features (:func:`ohgesture.features.audio.acoustic_stretch`)
-  of windows of ``window_s`` seconds, each analysed with ``left_s`` seconds of audio before it and
-  ``right_s`` after (what :func:`~ohgesture.features.audio.acoustic_features` does with one-minute
-  windows, here short, so a window is final a fraction of a second after its audio).
+- :class:`AcousticStream`: the acoustic features of windows of 2 s, each analysed with 2 s of audio
+  before it and 0.5 s after, the windows :func:`~ohgesture.features.audio.acoustic_features` uses
+  (so training caches hold the rows a stream computes); a window is final half a second after it.
 - :class:`SpeechStream`: a speech encoder's outputs over windows of ``window_s`` seconds every
   ``window_s - overlap_s``, linearly cross-faded over each overlap (as
   :meth:`~ohgesture.features.speech_encoder.SpeechEncoder.encode` does with 30 s windows), then
-  interpolated to the motion frames.
+  interpolated to the motion frames. Training caches are made with the same windows
+  (:func:`speech_features`): the encoder's outputs carry its absolute positions, so other windows
+  would give other features (cosine 0.67 on average between these and 30 s windows, on BEAT speech).
 
 Rows become final when no later audio can change them; :meth:`FeatureStream.provisional` gives the
 rows past them as if the audio ended at a given sample (the look-ahead streaming mode uses it).
@@ -26,12 +27,17 @@ from abc import ABC, abstractmethod
 import numpy as np
 
 from ohgesture.errors import OhgestureError
-from ohgesture.features.audio import SAMPLE_RATE, AcousticSettings, acoustic_stretch, motion_frame_count
+from ohgesture.features.audio import (
+    SAMPLE_RATE,
+    WINDOW_SECONDS,
+    AcousticSettings,
+    Stretch,
+    motion_frame_count,
+    stretch_rows,
+    window_stretch,
+)
 from ohgesture.features.speech_encoder import SpeechEncoder, crossfade_weights
 
-ACOUSTIC_WINDOW_S = 2.0
-ACOUSTIC_LEFT_S = 2.0  # the pitch's voicing gate compares a frame with the loudest of the stretch
-ACOUSTIC_RIGHT_S = 0.5  # more than the STFT, YIN and onset frames reach (64 ms) and the deltas
 SPEECH_WINDOW_S = 10.0
 SPEECH_OVERLAP_S = 2.0
 
@@ -122,17 +128,18 @@ class WindowedStream(ABC):
         self.total_frames = total_frames
         self.store.add(self._advance(self.samples.received, total_frames))
 
-    def provisional(self, cut: int, total_frames: int) -> np.ndarray:
-        """Rows ``[frames, total_frames)`` as if the audio ended at sample ``cut`` (nothing is kept)."""
-        return self._rows_if_ended(cut, total_frames)
+    def provisional(self, start: int, cut: int, total_frames: int) -> np.ndarray:
+        """Rows ``[start, total_frames)`` as if the audio ended at sample ``cut`` (nothing is kept):
+        the rows a stream of only those samples would end with, whatever came after them."""
+        return self._rows_if_ended(start, cut, total_frames)
 
     @abstractmethod
     def _advance(self, received: int, total_frames: int | None) -> np.ndarray:
         """Compute the windows that are now final; return their new rows (R, D)."""
 
     @abstractmethod
-    def _rows_if_ended(self, cut: int, total_frames: int) -> np.ndarray:
-        """The rows after the final ones if the audio ended at ``cut`` (no state changes)."""
+    def _rows_if_ended(self, start: int, cut: int, total_frames: int) -> np.ndarray:
+        """Rows ``[start, total_frames)`` if the audio ended at ``cut`` (no state changes)."""
 
     @abstractmethod
     def release(self, before_frame: int) -> None:
@@ -140,56 +147,51 @@ class WindowedStream(ABC):
 
 
 class AcousticStream(WindowedStream):
-    """:func:`acoustic_stretch` over windows of ``window_s`` with ``left_s`` / ``right_s`` of context."""
+    """The acoustic features on the windows of :func:`~ohgesture.features.audio.window_stretch`, the
+    same rows :func:`~ohgesture.features.audio.acoustic_features` gives the whole audio."""
 
-    def __init__(self, settings: AcousticSettings, fps: float, window_s: float = ACOUSTIC_WINDOW_S,
-                 left_s: float = ACOUSTIC_LEFT_S, right_s: float = ACOUSTIC_RIGHT_S) -> None:
+    def __init__(self, settings: AcousticSettings, fps: float) -> None:
         self.settings = settings
         self.dim = settings.dim
-        self.window = max(1, round(window_s * fps))
-        self.left, self.right = round(left_s * fps), round(right_s * fps)
+        self.window = round(WINDOW_SECONDS * fps)
         super().__init__(fps)
 
-    def _sample(self, frame: int) -> int:
-        """The sample that frame ``frame`` is centred on."""
-        return round(frame / self.fps * self.settings.sample_rate)
+    def _stretch(self, first: int, num_frames: int, num_samples: int) -> Stretch:
+        return window_stretch(first, num_frames, num_samples, self.fps, self.settings.sample_rate)
 
-    def _window(self, first: int, received: int, total_frames: int) -> np.ndarray:
-        """Rows ``[first, first + window)`` (cut at the end), from the stretch with its context."""
-        last = min(first + self.window, total_frames)
-        begin, end = max(first - self.left, 0), min(last + self.right, total_frames)
-        samples = self.samples.slice(self._sample(begin), min(self._sample(end), received))
-        return acoustic_stretch(samples, self.fps, end - begin, self.settings)[first - begin : last - begin]
-
-    def _ready(self, first: int, received: int) -> bool:
-        """Whether a window starting at ``first`` is final before the audio ends: its stretch ends
-        inside the audio received, so neither the audio's length nor later samples change it."""
-        end = first + self.window + self.right
-        return end <= motion_frame_count(received, self.fps, self.settings.sample_rate) and (
-            self._sample(end) <= received
-        )
+    def _rows(self, first: int, num_frames: int, num_samples: int) -> np.ndarray:
+        stretch = self._stretch(first, num_frames, num_samples)
+        samples = self.samples.slice(stretch.sample_start, stretch.sample_stop)
+        return stretch_rows(samples, stretch, self.fps, self.settings)
 
     def _advance(self, received: int, total_frames: int | None) -> np.ndarray:
+        if total_frames is not None:
+            return self._rows_if_ended(self.store.frames, received, total_frames)
         rows = [np.zeros((0, self.dim), np.float32)]
         first = self.store.frames
-        while (total_frames is None and self._ready(first, received)) or (
-            total_frames is not None and first < total_frames
+        heard = motion_frame_count(received, self.fps, self.settings.sample_rate)
+        # final once its stretch ends inside the audio heard: neither later samples nor the audio's
+        # length can change it then
+        while (stretch := self._stretch(first, heard + 1, received + 1)).end < heard + 1 and (
+            stretch.sample_stop < received + 1
         ):
-            rows.append(self._window(first, received, total_frames or first + self.window + self.right))
-            first += len(rows[-1])
+            rows.append(self._rows(first, heard, received))
+            first = stretch.last
         return np.concatenate(rows)
 
-    def _rows_if_ended(self, cut: int, total_frames: int) -> np.ndarray:
+    def _rows_if_ended(self, start: int, cut: int, total_frames: int) -> np.ndarray:
         rows = [np.zeros((0, self.dim), np.float32)]
-        first = self.store.frames
+        first = start - start % self.window  # the grid's window holding ``start``
         while first < total_frames:
-            rows.append(self._window(first, cut, total_frames))
+            rows.append(self._rows(first, total_frames, cut))
             first += len(rows[-1])
-        return np.concatenate(rows)
+        return np.concatenate(rows)[start % self.window :]
 
     def release(self, before_frame: int) -> None:
         self.store.release(min(before_frame, self.store.frames))
-        self.samples.release(self._sample(max(self.store.frames - self.left, 0)))
+        # keep the samples of the window holding the first row still held: provisional() redoes it
+        first = self.store.offset - self.store.offset % self.window
+        self.samples.release(self._stretch(first, first + 1, self.samples.received).sample_start)
 
 
 class SpeechStream(WindowedStream):
@@ -280,21 +282,30 @@ class SpeechStream(WindowedStream):
         stop = self._final_row_stop(final_encoded, received)
         return self._rows(self.outputs, self.store.frames, stop, max(final_encoded, 1))
 
-    def _rows_if_ended(self, cut: int, total_frames: int) -> np.ndarray:
+    def _first_window(self, row: int) -> int:
+        """The first window holding an encoder frame that motion row ``row`` is interpolated from."""
+        needed = int(np.floor(row * self.ratio))
+        return max(0, (needed - self.window) // self.step + 1)
+
+    def _rows_if_ended(self, start: int, cut: int, total_frames: int) -> np.ndarray:
         encoded_frames = self._encoder_frames(cut)
-        outputs = dict(self.outputs)
-        index = self.next_window
+        # a window the cut does not reach is the same either way; the others are encoded again
+        outputs = {index: output for index, output in self.outputs.items()
+                   if index * self.step + self.window <= round(cut / self.hop)
+                   and (index * self.step + self.window) * self.hop <= cut}
+        index = self._first_window(start)
         while index * self.step < encoded_frames:
-            outputs[index] = self._encode(index, cut, encoded_frames)
+            if index not in outputs:
+                outputs[index] = self._encode(index, cut, encoded_frames)
             index += 1
-        return self._rows(outputs, self.store.frames, total_frames, encoded_frames)
+        return self._rows(outputs, start, total_frames, encoded_frames)
 
     def release(self, before_frame: int) -> None:
         self.store.release(min(before_frame, self.store.frames))
-        needed = int(np.floor(self.store.frames * self.ratio))  # the first encoder frame still needed
-        for index in [i for i in self.outputs if i * self.step + self.window <= needed]:
+        first = self._first_window(self.store.offset)  # the windows provisional() may redo
+        for index in [i for i in self.outputs if i < first]:
             del self.outputs[index]
-        self.samples.release(self.next_window * self.step * self.hop)
+        self.samples.release(min(first, self.next_window) * self.step * self.hop)
 
 
 class FeatureStream:
@@ -336,14 +347,17 @@ class FeatureStream:
     def rows_if_ended(self, start: int, cut_frame: int) -> dict[str, np.ndarray]:
         """Rows ``[start, cut_frame)`` of each feature as if the audio ended at that frame's sample."""
         cut = round(cut_frame / self.fps * SAMPLE_RATE)
-        rows = {}
-        for name, stream in self.streams.items():
-            held = stream.store.get(start, min(stream.frames, cut_frame)) if start < stream.frames else None
-            extra = stream.provisional(cut, cut_frame) if stream.frames < cut_frame else None
-            parts = [p for p in (held, extra) if p is not None]
-            rows[name] = np.concatenate(parts)[max(start - stream.frames, 0) if held is None else 0 :]
-        return rows
+        return {name: stream.provisional(start, cut, cut_frame) for name, stream in self.streams.items()}
 
     def release(self, before_frame: int) -> None:
         for stream in self.streams.values():
             stream.release(before_frame)
+
+
+def speech_features(encoder: SpeechEncoder, audio: np.ndarray, fps: float, num_frames: int) -> np.ndarray:
+    """``(num_frames, dim)``: the rows a :class:`SpeechStream` gives the whole ``audio`` (training
+    caches use it, so a model is trained on the windows it is streamed)."""
+    stream = SpeechStream(encoder, fps)
+    stream.push(np.ascontiguousarray(audio, np.float32))
+    stream.end(num_frames)
+    return stream.store.get(0, num_frames)
