@@ -224,3 +224,30 @@ def test_ten_minutes_streamed_keep_memory_flat(pipe):
     assert stream.frames == round(600 * pipe.fps)
     # what the stream holds after each minute: no growth beyond noise (a minute of samples is 3.8 MB)
     assert max(held[1:]) - held[0] < minute.nbytes / 8, held
+
+
+def test_audio_lookahead_hides_the_audio_after_a_random_frame_of_some_windows(cache):
+    from ohgesture.data.windows import WindowDataset, WindowSettings
+
+    def windows(share: float) -> WindowDataset:
+        settings = WindowSettings(clip_frames=40, stride=5, audio_features=("acoustic",),
+                                  audio_lookahead=share)
+        return WindowDataset(cache, "train", settings)
+
+    def cut(masked: np.ndarray, audio: np.ndarray) -> int:
+        changed = np.flatnonzero(np.any(masked != audio, axis=1))
+        return int(changed[0]) if len(changed) else len(audio)
+
+    plain, hidden = windows(0.0), windows(0.5)
+    audio = [plain[i]["audio"].numpy() for i in range(len(plain))]
+    cuts = []
+    for index, whole in enumerate(audio):
+        masked = hidden[index]["audio"].numpy()
+        cuts.append(cut(masked, whole))
+        assert np.array_equal(masked[: cuts[-1]], whole[: cuts[-1]]) and not masked[cuts[-1] :].any()
+        assert np.array_equal(hidden[index]["motion"], plain[index]["motion"])
+    assert cuts == [cut(hidden[i]["audio"].numpy(), audio[i]) for i in range(len(audio))]  # repeatable
+    hidden.set_epoch(1)
+    assert cuts != [cut(hidden[i]["audio"].numpy(), audio[i]) for i in range(len(audio))]  # drawn anew
+    share = np.mean(np.array(cuts) < 40)
+    assert 0.3 < share < 0.7 and len(set(cuts)) > 10  # about half the windows, at spread-out frames

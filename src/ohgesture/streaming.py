@@ -58,10 +58,8 @@ class GestureStream:
             raise OhgestureError(f"stream mode {mode!r} is not available for this checkpoint; "
                                  f"it supports {', '.join(modes)}")
         self.lookahead_frames = self._lookahead_frames(mode, lookahead)
-        if speaker is not None:
-            raise OhgestureError("this checkpoint's pipeline takes no speaker")
-        request = pipe.request(None, emotion=emotion, emotion_to=emotion_to, mix=mix, guidance=guidance,
-                               steps=steps, sampler=sampler, seed=seed)
+        request = pipe.request(None, emotion=emotion, speaker=speaker, emotion_to=emotion_to, mix=mix,
+                               guidance=guidance, steps=steps, sampler=sampler, seed=seed)
         self._silence = pipe.text_features([], 1)  # (1, Dt) or None: no transcript arrives live
         self._clips = ClipStream(pipe, request, self._text, lookahead=self.lookahead_frames)
         self._features = StreamedFeatures(pipe, pipe.feature_stream())

@@ -81,6 +81,11 @@ class TrainConfig:
         if not 0.0 <= self.data.audio_lookahead <= 1.0:
             raise ConfigError(f"data.audio_lookahead is a share of the windows, between 0 and 1; "
                               f"got {self.data.audio_lookahead}")
+        for key in ("steps", "batch_size", "checkpoint_every", "log_every"):
+            if getattr(self.train, key) < 1:
+                raise ConfigError(f"train.{key} must be at least 1, not {getattr(self.train, key)}")
+        if not self.train.lr > 0:
+            raise ConfigError(f"train.lr must be more than 0, not {self.train.lr}")
         if self.train.micro_batch and self.train.batch_size % self.train.micro_batch:
             raise ConfigError(f"train.batch_size ({self.train.batch_size}) must be a multiple of "
                               f"train.micro_batch ({self.train.micro_batch})")
