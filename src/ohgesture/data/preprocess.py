@@ -244,6 +244,7 @@ def _check_lengths(take: Take, motion_seconds: float, audio_seconds: float) -> N
 
 
 def _speech_arrays(audio: np.ndarray, frames: int, settings: PreprocessSettings) -> dict[str, np.ndarray]:
+    from ohgesture.features.incremental import speech_features
     from ohgesture.features.speech_encoder import make_speech_encoder
 
     arrays = {}
@@ -252,7 +253,7 @@ def _speech_arrays(audio: np.ndarray, frames: int, settings: PreprocessSettings)
     if settings.speech_encoder is not None:
         encoder = make_speech_encoder(settings.speech_encoder, settings.speech_encoder_path,
                                       settings.speech_encoder_layer)
-        arrays["speech"] = encoder.features(audio, settings.fps, frames)
+        arrays["speech"] = speech_features(encoder, audio, settings.fps, frames)  # the stream's windows
     return arrays
 
 
