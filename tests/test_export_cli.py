@@ -59,10 +59,10 @@ def test_export_fbx_reads_back_through_blender(data_dir, tmp_path):
     assert any(mesh["skinned_to"] and mesh["vertices"] > 1000 for mesh in read["meshes"])
     for frame in (0, 22, 44):
         bones = read["frames"][str(read["start"] + frame)]
-        for name in ("Hips", "Head", "RightHand", "LeftHandIndex3"):
-            x, y, z = bones[name]  # Blender: Z up, the front facing -Y
-            expected = ours[frame, motion.skeleton.index(name)]
-            assert np.abs(np.array([x, z, -y]) - expected).max() < 1e-4 * 1.74, (frame, name)
+        assert set(motion.skeleton.names) <= set(bones)
+        blender = np.array([bones[name] for name in motion.skeleton.names])  # Z up, the front facing -Y
+        ours_in_blender = ours[frame] @ np.array([[1, 0, 0], [0, 0, 1], [0, -1, 0]])  # (x, -z, y)
+        assert np.abs(blender - ours_in_blender).max() < 1e-4 * 1.74, frame  # ZEGGS stands 1.74 m
 
 
 @pytest.mark.parametrize("problem", ["no frames", "not a motion", "unwritable", "suffix", "units"])
