@@ -1,6 +1,7 @@
 """GesturePipeline: a checkpoint plus speech (and transcript, emotion, seed pose) in, a Motion out.
 
-Speech of any length: the features are computed once for the whole audio, then the model generates
+Speech of any length: the features are computed window by window as the clips need them
+(:mod:`ohgesture.features.incremental`, the same rows a live stream gets), and the model generates
 clips of the length it was trained on, each overlapping the previous one:
 
 - OHGesture: the ``seed_frames`` (8) generated frames just before a clip are its seed gesture ``s``,
@@ -35,7 +36,8 @@ from ohgesture.data.normalize import denormalize, normalize
 from ohgesture.diffusion import Known, make_schedule
 from ohgesture.diffusion.threshold import DynamicThreshold
 from ohgesture.errors import LabelError, OhgestureError
-from ohgesture.features.audio import AcousticSettings, acoustic_features, load_audio, motion_frame_count
+from ohgesture.features.audio import SAMPLE_RATE, AcousticSettings, load_audio, motion_frame_count
+from ohgesture.features.incremental import AcousticStream, FeatureStream, SpeechStream, WindowedStream
 from ohgesture.features.labels import LabelSet
 from ohgesture.features.text import Word, read_transcript, text_features
 from ohgesture.models.registry import build_model
@@ -102,6 +104,9 @@ class GesturePipeline:
                 f"{self.overlap} overlapping and {self.seed_frames} seed frames",
             )
         self.threshold = x0_threshold(self.model.prediction, record.get("x0_bound"))
+        self._speech_encoder = None
+        # the share of training windows whose audio was hidden after a random point (0: none)
+        self.audio_lookahead = float(record["train_config"]["data"].get("audio_lookahead", 0.0))
         self.schedule = make_schedule(
             record["train_config"]["diffusion"]["schedule"], record["train_config"]["diffusion"]["steps"]
         )
@@ -112,27 +117,45 @@ class GesturePipeline:
 
     # -- features ---------------------------------------------------------------------------------
 
-    def audio_features(self, audio: np.ndarray) -> np.ndarray:
-        """(T, Da) normalised speech features of 16 kHz audio, as the model was trained on."""
-        frames = motion_frame_count(len(audio), self.fps)
-        parts = []
+    def feature_stream(self) -> FeatureStream:
+        """Incremental speech features as the model was trained on (not yet normalised).
+
+        The pipeline's offline features are this stream's rows with all the audio pushed at once, so
+        a live stream and a call on the whole file see the same features, bit for bit.
+        """
+        streams: dict[str, WindowedStream] = {}
         for name in self.record["audio_features"]:
             if name == "acoustic":
                 settings = AcousticSettings(**(self.record.get("acoustic_settings") or {}))
-                values = acoustic_features(audio, self.fps, frames, settings)
+                streams[name] = AcousticStream(settings, self.fps)
             else:
-                from ohgesture.features.speech_encoder import make_speech_encoder
+                streams[name] = SpeechStream(self.speech_encoder(), self.fps)
+        return FeatureStream(streams, self.fps)
 
-                preprocess = self.record["preprocess"]
-                encoder = make_speech_encoder(
-                    preprocess["speech_encoder"],
-                    preprocess["speech_encoder_path"],
-                    preprocess["speech_encoder_layer"],
-                    device=str(self.device),
-                )
-                values = encoder.features(audio, self.fps, frames)
-            parts.append(normalize(values, self.statistics, name))
-        return np.concatenate(parts, axis=-1)
+    def speech_encoder(self):
+        """The checkpoint's speech encoder, loaded once."""
+        if self._speech_encoder is None:
+            from ohgesture.features.speech_encoder import make_speech_encoder
+
+            preprocess = self.record["preprocess"]
+            self._speech_encoder = make_speech_encoder(
+                preprocess["speech_encoder"],
+                preprocess["speech_encoder_path"],
+                preprocess["speech_encoder_layer"],
+                device=str(self.device),
+            )
+        return self._speech_encoder
+
+    def normalized(self, rows: dict[str, np.ndarray]) -> np.ndarray:
+        """(T, Da): each feature's rows normalised with the training statistics, side by side."""
+        return np.concatenate([normalize(rows[name], self.statistics, name) for name in rows], axis=-1)
+
+    def audio_features(self, audio: np.ndarray) -> np.ndarray:
+        """(T, Da) normalised speech features of 16 kHz audio, as the model was trained on."""
+        features = self.feature_stream()
+        features.push(np.asarray(audio, np.float32))
+        features.end()
+        return self.normalized(features.rows(0, features.total_frames))
 
     def text_features(self, words: Sequence[Word], frames: int) -> np.ndarray | None:
         return text_features(words, self.fps, frames) if self.record["text"] else None
@@ -154,7 +177,7 @@ class GesturePipeline:
     def __call__(self, audio, transcript=None, *, smooth: float | None = None, **options) -> Motion:
         """Gestures for ``audio`` (a path or 16 kHz samples), as long as the audio, on the full skeleton.
 
-        Takes the options of :meth:`stream` and :meth:`stream_features`; returns their chunks joined.
+        Takes the options of :meth:`stream` and :meth:`request`; returns the stream's chunks joined.
         ``smooth``: a cut-off in Hz for a zero-phase low-pass of the whole motion (``smooth_rotations``;
         it needs the future frames, so :meth:`stream` has no such option); None leaves the motion as sampled.
         """
@@ -163,24 +186,49 @@ class GesturePipeline:
         motion = concatenate(list(self.stream(audio, transcript, **options)))
         return motion if smooth is None else smooth_rotations(motion, smooth)
 
-    def stream(self, audio, transcript=None, *, asr: bool = False, **controls) -> Iterator[Motion]:
+    def stream(
+        self, audio, transcript=None, *, asr: bool = False, progress=None, **controls
+    ) -> Iterator[Motion]:
         """Yield the motion in chunks as clips finish; together they are exactly a full call's frames.
 
+        The features are computed clip by clip as the clips need them (a second of audio at a time),
+        so the first chunk comes after about two clips' worth of work, however long the audio.
         ``transcript``: a transcript file (TextGrid, JSON, TSV, text); ``asr``: transcribe the speech
-        instead. ``controls``: those of :meth:`stream_features`.
+        instead; ``progress(done, total)`` after each clip. ``controls``: those of :meth:`request`.
         """
         samples = load_audio(audio) if isinstance(audio, str | os.PathLike) else np.asarray(audio, np.float32)
-        words = self._words(samples, transcript, asr)
-        audio_features = self.audio_features(samples)
-        frames = len(audio_features)
+        frames = motion_frame_count(len(samples), self.fps)
         if frames < 1:
             raise OhgestureError("the audio is shorter than one motion frame")
-        yield from self.stream_features(audio_features, self.text_features(words, frames), **controls)
+        words = self._words(samples, transcript, asr)
+        text = self.text_features(words, frames)
+        clips = ClipStream(self, self.request(frames, **controls), _rows_of(text), progress, frames)
+        features = StreamedFeatures(self, self.feature_stream())
+        for first in range(0, len(samples), SAMPLE_RATE):
+            features.push(samples[first : first + SAMPLE_RATE])
+            yield from clips.run(features)
+        features.end(frames)
+        yield from clips.run(features)
 
     def stream_features(
         self,
         audio_features: np.ndarray,
         text_features: np.ndarray | None = None,
+        *,
+        progress=None,
+        **controls,
+    ) -> Iterator[Motion]:
+        """:meth:`stream` from precomputed, normalised features (T, Da) and (T, Dt) (evaluation uses it).
+
+        ``controls``: those of :meth:`request`; ``progress(done, total)`` after each clip.
+        """
+        frames = len(audio_features)
+        clips = ClipStream(self, self.request(frames, **controls), _rows_of(text_features), progress, frames)
+        yield from clips.run(PrecomputedFeatures(audio_features))
+
+    def request(
+        self,
+        frames: int | None = None,
         *,
         emotion: str | None = None,
         speaker: str | int | None = None,
@@ -193,26 +241,61 @@ class GesturePipeline:
         seed_bvh=None,
         edit_joints=None,
         reference=None,
-        progress=None,
-    ) -> Iterator[Motion]:
-        """:meth:`stream` from precomputed, normalised features (T, Da) and (T, Dt) (evaluation uses it).
+    ) -> Request:
+        """The generation controls, checked and resolved (``frames``: the output's length, if known).
 
         ``emotion``: a name of the checkpoint's label set (None: the null emotion; EMoG reads it from
         the audio); ``speaker``: a speaker of the training data, by name or id (see
         :meth:`speaker_id`; None: the null speaker, which training drops to); ``guidance``: gamma of
         classifier-free guidance (Eq. 1.9, 1 = the conditional model); ``emotion_to`` and ``mix``:
-        interpolate between two emotions (mix 1 = ``emotion``);
-        ``steps`` and ``sampler`` ("ddim" or "ddpm"); ``seed``: same seed, same motion; ``seed_bvh``: a
-        motion (BVH path or Motion) whose end the gestures start from; ``edit_joints`` (names or
-        groups) with ``reference``: regenerate only those joints of the reference; ``progress(done,
-        total)`` after each clip.
+        interpolate between two emotions (mix 1 = ``emotion``); ``steps`` and ``sampler`` ("ddim" or
+        "ddpm"); ``seed``: same seed, same motion; ``seed_bvh``: a motion (BVH path or Motion) whose
+        end the gestures start from; ``edit_joints`` (names or groups) with ``reference``: regenerate
+        only those joints of the reference (needs ``frames``).
         """
-        frames = len(audio_features)
-        request = self._request(
-            frames, emotion, speaker, emotion_to, mix, guidance, steps, sampler, seed, seed_bvh, edit_joints,
-            reference,
+        trained_steps = len(self.schedule.betas)
+        if not 1 <= steps <= trained_steps:
+            raise OhgestureError(f"steps must be between 1 and the {trained_steps} the model was trained "
+                                 f"with, not {steps}")
+        reads_emotion = hasattr(self.model, "classify")  # EMoG hears the emotion in the audio
+        _warn_ineffective(emotion, guidance, reference, edit_joints, reads_emotion=reads_emotion)
+        emotion_id = -1 if emotion is None else self.labels.id(emotion)
+        target = None if emotion_to is None else self.labels.id(emotion_to)
+        if (target is None) != (mix is None):
+            raise OhgestureError("emotion_to and mix go together (mix 1 = emotion, 0 = emotion_to)")
+        if emotion_id < 0 and target is not None:
+            raise OhgestureError("interpolating needs a starting emotion as well as emotion_to")
+        seed_features = None
+        if seed_bvh is not None:
+            seed_features = self.motion_features(_motion(seed_bvh))
+        reference_features = mask = reference_motion = None
+        if edit_joints is not None:
+            if reference is None:
+                raise OhgestureError("editing joints needs a reference motion to keep the rest from")
+            if frames is None:
+                raise OhgestureError("editing joints needs the whole audio (it is not available live)")
+            reference_motion = _motion(reference)
+            if reference_motion.duration < (frames - 1) / self.fps:
+                name = "the reference" if isinstance(reference, Motion) else str(reference)
+                raise OhgestureError(f"{name}: the reference lasts {reference_motion.duration:.2f} s, "
+                                     f"less than the {frames / self.fps:.2f} s of speech")
+            reference_features = _fit_frames(self.motion_features(reference_motion), frames)
+            mask = np.zeros(self.skeleton.num_joints, dtype=bool)
+            mask[resolve_joints(self.skeleton, edit_joints)] = True
+        return Request(
+            emotion_id,
+            self.speaker_id(speaker),
+            target,
+            mix,
+            guidance,
+            steps,
+            sampler,
+            seed,
+            seed_features,
+            reference_features,
+            mask,
+            reference_motion,
         )
-        yield from self._generate(audio_features, text_features, request, progress)
 
     def speaker_id(self, speaker: str | int | None) -> int:
         """The id of a training speaker given by name (case ignored) or by id; -1 (the null) for None."""
@@ -243,115 +326,33 @@ class GesturePipeline:
             return transcribe(samples)
         return []
 
-    def _request(
-        self,
-        frames,
-        emotion,
-        speaker,
-        emotion_to,
-        mix,
-        guidance,
-        steps,
-        sampler,
-        seed,
-        seed_bvh,
-        edit_joints,
-        reference,
-    ) -> Request:
-        trained_steps = len(self.schedule.betas)
-        if not 1 <= steps <= trained_steps:
-            raise OhgestureError(f"steps must be between 1 and the {trained_steps} the model was trained "
-                                 f"with, not {steps}")
-        reads_emotion = hasattr(self.model, "classify")  # EMoG hears the emotion in the audio
-        _warn_ineffective(emotion, guidance, reference, edit_joints, reads_emotion=reads_emotion)
-        emotion_id = -1 if emotion is None else self.labels.id(emotion)
-        target = None if emotion_to is None else self.labels.id(emotion_to)
-        if (target is None) != (mix is None):
-            raise OhgestureError("emotion_to and mix go together (mix 1 = emotion, 0 = emotion_to)")
-        if emotion_id < 0 and target is not None:
-            raise OhgestureError("interpolating needs a starting emotion as well as emotion_to")
-        seed_features = None
-        if seed_bvh is not None:
-            seed_features = self.motion_features(_motion(seed_bvh))
-        reference_features = mask = reference_motion = None
-        if edit_joints is not None:
-            if reference is None:
-                raise OhgestureError("editing joints needs a reference motion to keep the rest from")
-            reference_motion = _motion(reference)
-            if reference_motion.duration < (frames - 1) / self.fps:
-                name = "the reference" if isinstance(reference, Motion) else str(reference)
-                raise OhgestureError(f"{name}: the reference lasts {reference_motion.duration:.2f} s, "
-                                     f"less than the {frames / self.fps:.2f} s of speech")
-            reference_features = _fit_frames(self.motion_features(reference_motion), frames)
-            mask = np.zeros(self.skeleton.num_joints, dtype=bool)
-            mask[resolve_joints(self.skeleton, edit_joints)] = True
-        return Request(
-            emotion_id,
-            self.speaker_id(speaker),
-            target,
-            mix,
-            guidance,
-            steps,
-            sampler,
-            seed,
-            seed_features,
-            reference_features,
-            mask,
-            reference_motion,
-        )
-
-    def _generate(
-        self, audio: np.ndarray, text: np.ndarray | None, request: Request, progress
-    ) -> Iterator[Motion]:
-        """Clip after clip; each chunk is yielded once the next clip has been blended into its end."""
-        frames = len(audio)
-        starts = clip_starts(frames, self.clip_frames, self.overlap)
-        previous = None
-        recent = Recent(None, 0)
-        previous_start = emitted = 0
-        if progress is not None:
-            progress(0, len(starts))
-        for index, start in enumerate(starts):
-            stop = min(start + self.clip_frames, frames)
-            features = self._sample(index, start, stop, audio, text, request, recent)
-            recent = recent.extended(features, start, self.clip_frames + self.seed_frames)
-            offset = start - previous_start
-            clip = self._decode(features, previous, offset)
-            if index == 0 and request.seed_features is not None and self.model.seed_gesture:
-                clip = crossfade(self._held(request.seed_features[-1], self.overlap), clip)
-            if previous is not None:
-                clip = crossfade(previous.slice(offset, previous.num_frames), clip)
-                yield self._output(previous.slice(emitted - previous_start, offset), request, emitted)
-                emitted = start
-            previous, previous_start = clip, start
-            if progress is not None:
-                progress(index + 1, len(starts))
-        yield self._output(previous.slice(emitted - previous_start, previous.num_frames), request, emitted)
-
     def _sample(
         self,
         index: int,
         start: int,
-        stop: int,
         audio: np.ndarray,
         text: np.ndarray | None,
         request: Request,
         recent: Recent,
+        shared: int | None = None,
     ) -> np.ndarray:
-        """One clip of normalised features (N, J, C)."""
-        length = stop - start
+        """One clip of normalised features (N, J, C) from its audio (N, Da) and text (N, Dt) rows;
+        ``recent``: the frames generated before; ``shared``: at most so many of them inpainted (EMoG)."""
+        length = len(audio)
         device = self.device
         as_batch = lambda values: torch.from_numpy(np.ascontiguousarray(values))[None].to(device)  # noqa: E731
         seed_tokens, overlap_values = self._seed(index, start, request, recent)
+        if overlap_values is not None and shared is not None:
+            overlap_values = overlap_values[:shared]
         cond = Conditioning(
-            audio=as_batch(audio[start:stop]),
-            text=None if text is None else as_batch(text[start:stop]),
+            audio=as_batch(audio),
+            text=None if text is None else as_batch(text),
             emotion=torch.tensor([request.emotion], device=device),
             speaker=torch.tensor([request.speaker], device=device),
             seed=None if seed_tokens is None else as_batch(seed_tokens),
             seed_mask=None if seed_tokens is None else torch.tensor([True], device=device),
         )
-        known = self._known(length, start, stop, request, overlap_values)
+        known = self._known(length, start, start + length, request, overlap_values)
         generator = torch.Generator(device).manual_seed(
             int(np.random.SeedSequence([request.seed, index]).generate_state(1)[0])
         )
@@ -426,6 +427,161 @@ class GesturePipeline:
             )
             reference = _fit_motion(reference, motion.num_frames)
         return expand_motion(motion, self.full_skeleton, reference)
+
+
+class ClipStream:
+    """The pipeline's clip schedule, run as the features arrive: each clip is sampled once its inputs
+    are there, and its frames are handed out as soon as no later clip changes them.
+
+    Exact (``lookahead=None``): the offline schedule (:func:`clip_starts`); a clip is sampled when the
+    features of all its frames are final, and the previous clip's frames before its start are then
+    yielded (the full call and :meth:`GesturePipeline.stream` are this).
+    Look-ahead ``L`` frames: a clip every ``hop = max(L, overlap)`` frames, sampled as soon as the
+    audio reaches ``L`` frames past the ``hop`` frames it emits; it sees the audio up to there and
+    zeros after (the normalised mean: how ``data.audio_lookahead`` hides the audio in training). Its
+    first ``overlap`` frames are cross-faded from the previous clip, which seeds it as offline.
+    """
+
+    def __init__(self, pipe: GesturePipeline, request: Request, text, progress=None,
+                 frames: int | None = None, lookahead: int | None = None):
+        self.pipe, self.request, self.text, self.progress = pipe, request, text, progress
+        self.lookahead = lookahead
+        self.hop = None if lookahead is None else max(lookahead, pipe.overlap, 1)
+        self.index = 0
+        self.previous: Motion | None = None
+        self.recent = Recent(None, 0)
+        self.previous_start = self.emitted = 0
+        self.finished = False
+        self.total_clips = None
+        if frames is not None and lookahead is None:
+            self.total_clips = len(clip_starts(frames, pipe.clip_frames, pipe.overlap))
+        if progress is not None and self.total_clips is not None:
+            progress(0, self.total_clips)
+
+    def run(self, features) -> Iterator[Motion]:
+        """Sample every clip whose inputs ``features`` now hold; yield the chunks that became final."""
+        while not self.finished and (clip := self._next_clip(features)) is not None:
+            yield from self._add(*clip, features)
+        if features.total_frames is not None and not self.finished:
+            self.finished = True
+            if self.lookahead is None:
+                yield self._rest_of_previous(self.previous.num_frames)
+
+    def _next_clip(self, features) -> tuple[int, np.ndarray] | None:
+        """(start, audio rows (N, Da)) of the next clip, if its inputs are there."""
+        pipe, total = self.pipe, features.total_frames
+        if self.lookahead is None:
+            clip, known = pipe.clip_frames, total if total is not None else features.frames
+            if total is None:
+                # a clip whose frames are all final keeps its start however long the audio turns out
+                starts = [s for s in clip_starts(known + 2 * clip, clip, pipe.overlap) if s + clip <= known]
+            else:
+                starts = clip_starts(total, clip, pipe.overlap)
+            if self.index >= len(starts):
+                return None
+            start = starts[self.index]
+            return start, features.audio(start, min(start + clip, known))
+        start = self.index * self.hop
+        if total is not None:
+            if start >= total:
+                self.finished = True
+                return None
+            audio = features.audio(start, min(start + pipe.clip_frames, total))
+        else:
+            cut = start + self.hop + self.lookahead
+            if not features.reaches(cut):
+                return None
+            audio = features.audio_if_ended(start, cut)
+        hidden = np.zeros((pipe.clip_frames - len(audio), audio.shape[1]), np.float32)
+        return start, np.concatenate([audio, hidden])
+
+    def _add(self, start: int, audio: np.ndarray, features) -> Iterator[Motion]:
+        pipe, request = self.pipe, self.request
+        offset = start - self.previous_start
+        if self.previous is not None and self.lookahead is None:
+            yield self._rest_of_previous(offset)  # final: this clip only blends into frames after
+            self.emitted = start
+        text = self.text(start, start + len(audio))
+        shared = None if self.lookahead is None else pipe.overlap  # not the guesses made further ahead
+        values = pipe._sample(self.index, start, audio, text, request, self.recent, shared)
+        self.recent = self.recent.extended(values, start, pipe.clip_frames + pipe.seed_frames)
+        clip = pipe._decode(values, self.previous, offset)
+        if self.index == 0 and request.seed_features is not None and pipe.model.seed_gesture:
+            clip = crossfade(pipe._held(request.seed_features[-1], pipe.overlap), clip)
+        if self.previous is not None:
+            blend_stop = self.previous.num_frames if self.lookahead is None else offset + pipe.overlap
+            clip = crossfade(self.previous.slice(offset, blend_stop), clip)
+        if self.lookahead is not None:
+            stop = start + self.hop
+            if features.total_frames is not None:
+                stop = min(stop, features.total_frames)
+            yield self._chunk(clip.slice(0, stop - start), start)
+            self.emitted = stop
+        self.previous, self.previous_start = clip, start
+        self.index += 1
+        features.release(start)
+        if self.progress is not None and self.total_clips is not None:
+            self.progress(self.index, self.total_clips)
+
+    def _rest_of_previous(self, stop: int) -> Motion:
+        """The previous clip's frames from the first not yet emitted to ``stop`` (clip-relative)."""
+        return self._chunk(self.previous.slice(self.emitted - self.previous_start, stop), self.emitted)
+
+    def _chunk(self, motion: Motion, first_frame: int) -> Motion:
+        return self.pipe._output(motion, self.request, first_frame)
+
+
+class PrecomputedFeatures:
+    """Normalised audio features (T, Da) computed beforehand: all final (evaluation uses them)."""
+
+    def __init__(self, audio: np.ndarray):
+        self.values = audio
+        self.frames = self.total_frames = len(audio)
+
+    def audio(self, start: int, stop: int) -> np.ndarray:
+        return self.values[start:stop]
+
+    def release(self, before_frame: int) -> None:
+        """Nothing to free: the caller holds the features."""
+
+
+class StreamedFeatures:
+    """A :class:`FeatureStream` read through the checkpoint's normalisation (what ClipStream reads)."""
+
+    def __init__(self, pipe: GesturePipeline, stream: FeatureStream):
+        self.pipe, self.stream = pipe, stream
+
+    @property
+    def frames(self) -> int:
+        return self.stream.frames
+
+    @property
+    def total_frames(self) -> int | None:
+        return self.stream.total_frames
+
+    def push(self, samples: np.ndarray) -> None:
+        self.stream.push(samples)
+
+    def end(self, total_frames: int | None = None) -> None:
+        self.stream.end(total_frames)
+
+    def reaches(self, frame: int) -> bool:
+        """Whether the audio received reaches the sample of frame ``frame``."""
+        return round(frame / self.pipe.fps * SAMPLE_RATE) <= self.stream.received
+
+    def audio(self, start: int, stop: int) -> np.ndarray:
+        return self.pipe.normalized(self.stream.rows(start, stop))
+
+    def audio_if_ended(self, start: int, cut: int) -> np.ndarray:
+        return self.pipe.normalized(self.stream.rows_if_ended(start, cut))
+
+    def release(self, before_frame: int) -> None:
+        self.stream.release(before_frame)
+
+
+def _rows_of(text: np.ndarray | None):
+    """The text rows of frames ``[start, stop)`` of a precomputed (T, Dt) array, or None."""
+    return lambda start, stop: None if text is None else text[start:stop]
 
 
 @dataclass(frozen=True)
