@@ -14,7 +14,7 @@ from ohgesture.diffusion import Known, cfg, interpolate, make_schedule, respace,
 from ohgesture.models.emog import EMoGConfig
 from ohgesture.models.ohgesture import OHGestureConfig
 from ohgesture.models.registry import build_model
-from ohgesture.sampling import model_shape, sample_clip
+from ohgesture.sampling import DEFAULT_SAMPLER, model_shape, sample_clip
 
 JOINTS, CHANNELS, AUDIO, EMOTIONS, SPEAKERS, FRAMES, BATCH, SEED_FRAMES = 3, 6, 5, 4, 2, 12, 2, 4
 FAMILIES = {
@@ -73,9 +73,11 @@ def clip(model: nn.Module, cond: Conditioning, family: str, seed: int = 0, **opt
                        **options)
 
 
-def reference(model: nn.Module, model_fn, family: str, seed: int = 0) -> Tensor:
-    """The diffusion core's DDIM run directly on a hand-made model function."""
-    return sample("ddim", model_fn, model_shape(model, BATCH, FRAMES), respace(SCHEDULE[family], STEPS),
+def reference(model: nn.Module, model_fn, family: str, seed: int = 0,
+              sampler: str = DEFAULT_SAMPLER) -> Tensor:
+    """The diffusion core's sampler (by default the one sample_clip defaults to) run directly on a
+    hand-made model function."""
+    return sample(sampler, model_fn, model_shape(model, BATCH, FRAMES), respace(SCHEDULE[family], STEPS),
                   prediction=model.prediction, generator=generator(seed))
 
 
@@ -113,6 +115,14 @@ def test_guidance_matches_two_separate_forward_passes(model, cond, family):
     assert not torch.allclose(guided, clip(model, cond, family), atol=1e-3)
 
 
+@pytest.mark.parametrize("sampler", ["ddim", "dpmpp"])
+def test_each_ode_sampler_takes_guidance_as_the_core_does(model, cond, family, sampler):
+    two_passes = cfg(conditional(model, cond), conditional(model, cond.null()), 2.5)
+    expected = reference(model, two_passes, family, sampler=sampler)
+    guided = clip(model, cond, family, guidance=2.5, sampler=sampler)
+    torch.testing.assert_close(guided, expected, atol=1e-4, rtol=1e-4)
+
+
 def test_guidance_of_a_condition_with_everything_dropped_changes_nothing(model, cond, family):
     dropped = cond.null()
     torch.testing.assert_close(clip(model, dropped, family, guidance=3.0), clip(model, dropped, family),
@@ -135,10 +145,11 @@ def test_interpolation_with_guidance_is_guidance_of_the_interpolated_model(model
     torch.testing.assert_close(got, expected, atol=1e-4, rtol=1e-4)
 
 
-def test_known_frames_are_kept_exactly(model, cond, family):
+@pytest.mark.parametrize("sampler", ["ddim", "dpmpp", "ddpm"])
+def test_known_frames_are_kept_exactly(model, cond, family, sampler):
     values = torch.randn(BATCH, FRAMES, JOINTS, CHANNELS, generator=generator(9))
     mask = (torch.arange(FRAMES) < 4).reshape(1, FRAMES, 1, 1)
-    out = clip(model, cond, family, known=Known(values, mask), guidance=1.5)
+    out = clip(model, cond, family, known=Known(values, mask), guidance=1.5, sampler=sampler)
     assert torch.equal(out[:, :4], values[:, :4])
     assert not torch.allclose(out[:, 4:], values[:, 4:])
 

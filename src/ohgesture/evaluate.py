@@ -41,6 +41,7 @@ from ohgesture.motion import Motion, decode, encode
 from ohgesture.motion.rotations import quat_to_euler
 from ohgesture.motion.subsets import subset_motion
 from ohgesture.pipeline import GesturePipeline, concatenate
+from ohgesture.sampling import DEFAULT_STEPS
 
 SAMPLE_RATE = 16000
 SYSTEMS = ("model", "ground_truth", "mean_pose", "random_clip", "noise")
@@ -53,7 +54,7 @@ def evaluate(
     *,
     fgd_encoder=None,
     emotion_probe=None,
-    steps: int = 25,
+    steps: int = DEFAULT_STEPS,
     guidance: float = 1.0,
     seed: int = 0,
     progress: Callable[[int, int], None] | None = None,

@@ -38,7 +38,7 @@ from ohgesture.motion import Motion, Representation, decode, encode, expand_moti
 from ohgesture.motion.representation import root_state
 from ohgesture.motion.rotations import quat_slerp
 from ohgesture.motion.subsets import resolve_joints, subset_motion, subset_skeleton
-from ohgesture.sampling import sample_clip
+from ohgesture.sampling import DEFAULT_SAMPLER, DEFAULT_STEPS, sample_clip
 
 EMOG_OVERLAP = 4
 
@@ -167,8 +167,8 @@ class GesturePipeline:
         emotion_to: str | None = None,
         mix: float | None = None,
         guidance: float = 1.0,
-        steps: int = 25,
-        sampler: str = "ddim",
+        steps: int = DEFAULT_STEPS,
+        sampler: str = DEFAULT_SAMPLER,
         seed: int = 0,
         seed_bvh=None,
         edit_joints=None,

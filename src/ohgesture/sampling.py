@@ -28,6 +28,11 @@ from ohgesture.diffusion import Callback, Known, ModelFn, Schedule, respace, sam
 
 Term = tuple[Conditioning, float]
 
+# What ``generate``, the pipeline and ``evaluate`` sample with unless told otherwise (docs/PERFORMANCE.md
+# has the quality table that chose them).
+DEFAULT_SAMPLER = "ddim"
+DEFAULT_STEPS = 25
+
 
 def model_shape(model: nn.Module, batch: int, frames: int) -> tuple[int, int, int, int]:
     """The shape (B, N, J, C) of ``batch`` clips of ``frames`` frames in the model's features."""
@@ -75,8 +80,8 @@ def sample_clip(
     num_frames: int,
     schedule: Schedule,
     *,
-    sampler: str = "ddim",
-    steps: int = 25,
+    sampler: str = DEFAULT_SAMPLER,
+    steps: int = DEFAULT_STEPS,
     eta: float = 0.0,
     guidance: float = 1.0,
     emotion_to: Tensor | None = None,
@@ -88,22 +93,25 @@ def sample_clip(
     """Sample B clips of ``num_frames`` frames under ``cond``: normalised features (B, N, J, C).
 
     ``schedule`` is the training schedule; it is respaced to ``steps`` (``steps`` equal to its length
-    runs the full chain, e.g. DDPM with 1000). ``sampler`` is "ddim" (with ``eta``) or "ddpm";
+    runs the full chain, e.g. DDPM with 1000). ``sampler`` is "ddim" (with ``eta``), "dpmpp"
+    (DPM-Solver++(2M), deterministic) or "ddpm";
     ``guidance`` is gamma of Eq. 1.9; ``emotion_to`` (B,) or a scalar id with ``mix`` interpolates from
     ``cond.emotion`` towards it (composition in the module docstring); ``known`` fixes frames or joints
     by inpainting; ``callback(step_index, num_steps, x_t, x0_hat)`` reports progress. The model runs in
-    eval mode without autograd (its mode is restored afterwards). ``generator`` lives on the model's
+    eval mode under ``torch.inference_mode`` (its mode is restored afterwards), with the respaced
+    schedule moved to its device once. ``generator`` lives on the model's
     device; the same generator state gives the same clips, bit for bit.
     """
     if cond.audio.shape[1] != num_frames:
         raise ValueError(f"the condition covers {cond.audio.shape[1]} frames, not num_frames {num_frames}")
     model_fn = weighted_model_fn(model, guidance_terms(cond, guidance, emotion_to, mix))
+    device = model_device(model)
     was_training = model.training
     model.eval()
     try:
-        with torch.no_grad():
+        with torch.inference_mode():
             return sample(sampler, model_fn, model_shape(model, cond.batch_size, num_frames),
-                          respace(schedule, steps), prediction=model.prediction, eta=eta,
-                          generator=generator, callback=callback, known=known, device=model_device(model))
+                          respace(schedule, steps).to(device), prediction=model.prediction, eta=eta,
+                          generator=generator, callback=callback, known=known, device=device)
     finally:
         model.train(was_training)

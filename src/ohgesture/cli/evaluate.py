@@ -7,6 +7,7 @@ from pathlib import Path
 
 from ohgesture.cli.outputs import progress_bar, refuse_existing
 from ohgesture.evaluate import evaluate, markdown, write_report
+from ohgesture.sampling import DEFAULT_STEPS
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -22,7 +23,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", type=Path, required=True, help="report.json (report.md is written beside)")
     parser.add_argument("--fgd-encoder", type=Path, help="checkpoint from `ohgesture train-fgd`")
     parser.add_argument("--emotion-probe", type=Path, help="checkpoint from `ohgesture train-emotion-probe`")
-    parser.add_argument("--steps", type=int, default=25, help="DDIM steps")
+    parser.add_argument("--steps", type=int, default=DEFAULT_STEPS, help="sampling steps")
     parser.add_argument("--guidance", type=float, default=1.0)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--force", action="store_true", help="replace an existing report")

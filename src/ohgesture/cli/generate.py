@@ -9,8 +9,10 @@ import numpy as np
 
 from ohgesture.atomic import atomic_path
 from ohgesture.cli.outputs import progress_bar, refuse_existing
+from ohgesture.diffusion.samplers import SAMPLERS
 from ohgesture.motion import write_bvh
 from ohgesture.pipeline import GesturePipeline
+from ohgesture.sampling import DEFAULT_SAMPLER, DEFAULT_STEPS
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -27,8 +29,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--emotion-to", help="second emotion to interpolate towards")
     parser.add_argument("--mix", type=float, help="1 = --emotion, 0 = --emotion-to")
     parser.add_argument("--guidance", type=float, default=1.0, help="classifier-free guidance gamma")
-    parser.add_argument("--sampler", choices=["ddim", "ddpm"], default="ddim")
-    parser.add_argument("--steps", type=int, default=25, help="sampling steps (DDPM: 1000 = full chain)")
+    parser.add_argument("--sampler", choices=SAMPLERS, default=DEFAULT_SAMPLER,
+                        help="dpmpp: DPM-Solver++(2M); ddim; ddpm (stochastic)")
+    parser.add_argument("--steps", type=int, default=DEFAULT_STEPS,
+                        help="sampling steps (DDPM: 1000 = full chain)")
     parser.add_argument("--seed-bvh", type=Path, help="BVH whose last frames lead into the gestures")
     parser.add_argument("--edit-joints", help="joints or groups to regenerate (left_hand, right_hand, "
                                               "hands, arms, or joint names), comma-separated")
