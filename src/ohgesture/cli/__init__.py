@@ -12,8 +12,15 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
+
+# OpenMP threads that spin while they wait for work (libgomp's default) collapse when other processes
+# share the cores: a paper-size forward pass took 3.7 s instead of 0.14 s on this project's loaded
+# 2-core machine (docs/PERFORMANCE.md). Waiting passively costs little on an idle machine. It must be
+# set before torch is imported, since libgomp reads it once; a user's own setting wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from ohgesture import __version__
 from ohgesture.errors import OhgestureError
