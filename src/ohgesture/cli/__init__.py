@@ -4,16 +4,19 @@ Each subcommand lives in its own module of this package with two functions, ``ad
 and ``run(args) -> int``; :data:`COMMANDS` lists them, with their one-line summaries, in the order
 ``--help`` shows. Only the module of the command being run is imported: the others are listed by
 summary, so ``ohgesture --help`` loads no model code and a light command starts in well under a second.
-Errors caused by the user's input (:class:`~ohgesture.errors.OhgestureError`) print one line and exit
-with status 2.
+Errors caused by the user's input (:class:`~ohgesture.errors.OhgestureError`), a bad option value, and a
+failure of the system to write (a full disk, a folder without write permission) print one line and exit
+with status 2; a warning is one line too.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextvars
 import importlib
 import os
 import sys
+import warnings
 from collections.abc import Sequence
 
 # OpenMP threads that spin while they wait for work (libgomp's default) collapse when other processes
@@ -23,6 +26,7 @@ from collections.abc import Sequence
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 from ohgesture import __version__
+from ohgesture.cli.options import OneLineParser
 from ohgesture.errors import OhgestureError
 
 # name -> the summary ``--help`` lists (each module's parser states the same; a test keeps them equal)
@@ -35,6 +39,8 @@ COMMANDS = {
     "evaluate": "score a checkpoint on a cache split, with baselines",
     "render": "render a BVH motion to an MP4 video, with its speech",
     "view": "write an offline web page that plays a BVH motion with its speech",
+    "export": "write a motion as glTF (GLB) or FBX, with a mannequin body",
+    "retarget": "move a motion onto another rig (Mixamo, VRM, SMPL-X, or your own)",
     "transcribe": "recognise the words of a speech recording, with times",
     "train-fgd": "train the FGD motion encoder on a cache",
     "train-emotion-probe": "train the emotion-recognisability probe on a cache",
@@ -52,7 +58,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         prog="ohgesture", description="Emotive co-speech 3D gesture generation with diffusion models."
     )
     parser.add_argument("--version", action="version", version=f"ohgesture {__version__}")
-    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     for name, summary in COMMANDS.items():
         if name == command:
             command_module(name).add_parser(subparsers)
@@ -75,11 +81,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
+    prefix = f"ohgesture {args.command}"
     try:
-        return int(args.run(args) or 0)
+        with warnings.catch_warnings():
+            warnings.showwarning = lambda message, *_: print(f"{prefix}: warning: {message}", file=sys.stderr)
+            # the run's own context: the outputs it claims (ohgesture.atomic) are scoped to it
+            return int(contextvars.copy_context().run(args.run, args) or 0)
     except OhgestureError as error:
-        print(f"ohgesture {args.command}: error: {error}", file=sys.stderr)
+        print(f"{prefix}: error: {error}", file=sys.stderr)
+        return 2
+    except OSError as error:  # the system refused a read or write the checks could not foresee (disk full)
+        where = f"{error.filename}: " if error.filename else ""
+        print(f"{prefix}: error: {where}{error.strerror or error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"ohgesture {args.command}: interrupted", file=sys.stderr)
+        print(f"{prefix}: interrupted", file=sys.stderr)
         return 130

@@ -72,12 +72,15 @@ def folder_summary(path: Path) -> dict[str, object]:
                 "skipped": len(index["skipped"]),
                 "features": ", ".join(f"{k} {v}" for k, v in index["features"].items()),
                 "labels": ", ".join(index["labels"]["names"])}
-    from ohgesture.checkpoint import load_checkpoint
+    from ohgesture.checkpoint import GESTURE_MODEL, load_checkpoint
 
     checkpoint = load_checkpoint(path)
     config = checkpoint.config
-    if config.get("format") != "ohgesture-gesture-model":
+    if config.get("format") != GESTURE_MODEL:
         return {"checkpoint": str(path), "contents": ", ".join(sorted(config))}
+    from ohgesture.pipeline import GesturePipeline
+
+    GesturePipeline(path)  # the checks generation runs too: the weights fit the config
     parameters = sum(tensor.numel() for tensor in checkpoint.weights.values())
     state = checkpoint.trainer_state()
     return {"checkpoint": str(path), "model": config["model"], "parameters": f"{parameters:,}",
@@ -85,4 +88,6 @@ def folder_summary(path: Path) -> dict[str, object]:
             "fps": f"{config['fps']:g}", "clip": f"{config['clip_frames']} frames",
             "skeleton": f"{len(config['joints'])} of {checkpoint.skeleton.num_joints} joints generated",
             "audio": " + ".join(config["audio_features"]) + (" + text" if config["text"] else ""),
-            "emotions": ", ".join(config["labels"]["names"])}
+            "emotions": ", ".join(config["labels"]["names"]),
+            "speakers": ", ".join(f"{i} {name}" for i, name in enumerate(config.get("speakers") or []))
+            or "none"}
