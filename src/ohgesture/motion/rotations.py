@@ -15,14 +15,11 @@ from __future__ import annotations
 
 import warnings
 
-import lazy_loader
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-# roma is loaded on first use and torch imported where a tensor arrives: numpy callers (reading a BVH
-# file) need neither, and torch takes a second to import. (Not a lazy torch module: other libraries,
-# scipy's array API checks among them, take torch in sys.modules as torch imported.)
-roma = lazy_loader.load("roma")
+# roma and torch are imported in the tensor branches only: numpy callers (reading a BVH file) need
+# neither, and torch takes a second to import.
 
 
 def _is_torch(x) -> bool:
@@ -48,6 +45,8 @@ def euler_to_quat(angles, order: str, degrees: bool = True):
     """(..., K) intrinsic Euler angles about the K axes of ``order`` -> (..., 4) quaternions."""
     order = _check_order(order)
     if _is_torch(angles):
+        import roma
+
         return roma.quat_xyzw_to_wxyz(roma.euler_to_unitquat(order, angles, degrees=degrees))
     angles = np.asarray(angles, dtype=np.float64)
     rotation = Rotation.from_euler(order, angles.reshape(-1, len(order)), degrees=degrees)
@@ -62,6 +61,8 @@ def quat_to_euler(quats, order: str, degrees: bool = True):
     if len(_check_order(order)) != 3:
         raise ValueError(f"converting to Euler angles needs three axes, not {order!r}")
     if _is_torch(quats):
+        import roma
+
         return roma.unitquat_to_euler(order, roma.quat_wxyz_to_xyzw(quats), degrees=degrees)
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="Gimbal lock detected")
@@ -72,6 +73,8 @@ def quat_to_euler(quats, order: str, degrees: bool = True):
 def quat_to_matrix(quats):
     """(..., 4) -> (..., 3, 3)."""
     if _is_torch(quats):
+        import roma
+
         return roma.unitquat_to_rotmat(roma.quat_wxyz_to_xyzw(quats))
     return _scipy(quats).as_matrix().reshape(*np.shape(quats)[:-1], 3, 3)
 
@@ -79,6 +82,7 @@ def quat_to_matrix(quats):
 def matrix_to_quat(matrices):
     """(..., 3, 3) -> (..., 4), with w >= 0."""
     if _is_torch(matrices):
+        import roma
         import torch
 
         quats = roma.quat_xyzw_to_wxyz(roma.rotmat_to_unitquat(matrices))
@@ -98,6 +102,8 @@ def matrix_to_sixd(matrices):
 def sixd_to_matrix(sixd):
     """(..., 6) -> (..., 3, 3) by Gram-Schmidt; any 6 numbers with independent halves give a rotation."""
     if _is_torch(sixd):
+        import roma
+
         return roma.special_gramschmidt(sixd.reshape(*sixd.shape[:-1], 2, 3).transpose(-1, -2))
     sixd = np.asarray(sixd, dtype=np.float64)
     a, b = sixd[..., :3], sixd[..., 3:]
@@ -118,6 +124,8 @@ def sixd_to_quat(sixd):
 def axis_angle_to_quat(rotvecs):
     """(..., 3) rotation vectors (axis times angle in radians) -> (..., 4)."""
     if _is_torch(rotvecs):
+        import roma
+
         return roma.quat_xyzw_to_wxyz(roma.rotvec_to_unitquat(rotvecs))
     rotvecs = np.asarray(rotvecs, dtype=np.float64)
     return _wxyz(Rotation.from_rotvec(rotvecs.reshape(-1, 3)), rotvecs.shape[:-1])
@@ -126,6 +134,8 @@ def axis_angle_to_quat(rotvecs):
 def quat_to_axis_angle(quats):
     """(..., 4) -> (..., 3) rotation vectors."""
     if _is_torch(quats):
+        import roma
+
         return roma.unitquat_to_rotvec(roma.quat_wxyz_to_xyzw(quats))
     return _scipy(quats).as_rotvec().reshape(*np.shape(quats)[:-1], 3)
 
@@ -133,6 +143,8 @@ def quat_to_axis_angle(quats):
 def quat_multiply(a, b):
     """Hamilton product ``a * b`` (apply ``b`` first, then ``a``), (..., 4)."""
     if _is_torch(a):
+        import roma
+
         xyzw = roma.quat_product(roma.quat_wxyz_to_xyzw(a), roma.quat_wxyz_to_xyzw(b))
         return roma.quat_xyzw_to_wxyz(xyzw)
     a, b = np.broadcast_arrays(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
@@ -163,6 +175,7 @@ def quat_slerp(q0, q1, weight):
     evaluates every weight against every pair (an outer product), not pair by pair.
     """
     if _is_torch(q0):
+        import roma
         import torch
 
         weight = torch.as_tensor(weight, dtype=q0.dtype, device=q0.device)
