@@ -14,7 +14,7 @@ from ohgesture.diffusion import Known, cfg, interpolate, make_schedule, respace,
 from ohgesture.models.emog import EMoGConfig
 from ohgesture.models.ohgesture import OHGestureConfig
 from ohgesture.models.registry import build_model
-from ohgesture.sampling import model_shape, sample_clip
+from ohgesture.sampling import guidance_terms, model_shape, sample_clip, weighted_model_fn
 
 JOINTS, CHANNELS, AUDIO, EMOTIONS, SPEAKERS, FRAMES, BATCH, SEED_FRAMES = 3, 6, 5, 4, 2, 12, 2, 4
 FAMILIES = {
@@ -100,9 +100,25 @@ def test_ddpm_noise_comes_from_the_generator_too(model, cond, family):
     assert not torch.allclose(first, clip(model, cond, family, seed=1, sampler="ddim", eta=0.0))
 
 
-def test_guidance_one_is_the_plain_conditional_sampler(model, cond, family):
-    expected = reference(model, conditional(model, cond), family)
-    assert torch.equal(clip(model, cond, family, guidance=1.0), expected)
+def test_the_guided_model_is_affine_in_gamma_and_gamma_one_skips_the_null_branch(model, cond, family):
+    """At any x_t: gamma G(c) + (1 - gamma) G(c_null) (Eq. 1.9), against two separate forward passes;
+    at gamma 1 the model runs once per step on the B conditional samples only."""
+    x_t = torch.randn(BATCH, FRAMES, JOINTS, CHANNELS, generator=generator(4))
+    t = torch.tensor([10, 700])
+    batches = []
+    handle = model.register_forward_hook(lambda module, args, output: batches.append(args[0].shape[0]))
+    try:
+        with torch.no_grad():
+            conditional, null = model(x_t, t, cond), model(x_t, t, cond.null())
+            for gamma in (0.0, 1.0, 2.0, 3.5):
+                batches.clear()
+                guided = weighted_model_fn(model, guidance_terms(cond, gamma))(x_t, t)
+                torch.testing.assert_close(guided, gamma * conditional + (1 - gamma) * null,
+                                           atol=1e-5, rtol=1e-5)
+                assert batches == [BATCH if gamma in (0.0, 1.0) else 2 * BATCH]
+    finally:
+        handle.remove()
+    assert (conditional - null).abs().max() > 1e-3
 
 
 def test_guidance_matches_two_separate_forward_passes(model, cond, family):
