@@ -131,7 +131,7 @@ def test_cli_writes_json_and_textgrid_and_refuses_to_overwrite(
     assert read_transcript(out_grid) == words
     capsys.readouterr()
     assert main(["transcribe", str(wav), "--out", str(out_json)]) == 2
-    assert "already exists" in capsys.readouterr().err
+    assert "exists already" in capsys.readouterr().err
     assert main(["transcribe", str(wav), "--out", str(out_json), "--force"]) == 0
 
 

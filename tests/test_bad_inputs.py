@@ -426,6 +426,14 @@ def test_a_damaged_checkpoint_is_refused_by_loading_and_by_info(capsys, tmp_path
     assert not out.exists()
 
 
+@pytest.mark.parametrize("index", ["{not json", '{"takes": []}'], ids=["garbage", "missing keys"])
+def test_info_of_a_damaged_cache_index_is_one_line(capsys, tmp_path, cache, index):
+    copy = tmp_path / "cache"
+    shutil.copytree(cache, copy)
+    (copy / "index.json").write_text(index)
+    refused(capsys, ["info", copy], copy / "index.json", "not a cache index")
+
+
 def test_resume_from_a_truncated_trainer_state_is_one_line(capsys, tmp_path, run_dir, cache):
     run = tmp_path / "run"
     shutil.copytree(run_dir, run)

@@ -59,18 +59,24 @@ def bvh_summary(path: Path) -> dict[str, object]:
     }
 
 
+def cache_summary(path: Path, index: dict) -> dict[str, object]:
+    splits: dict[str, int] = {}
+    for take in index["takes"]:
+        splits[take["split"]] = splits.get(take["split"], 0) + 1
+    return {"cache": str(path), "dataset": index["dataset"], "fps": f"{index['fps']:g}",
+            "takes": ", ".join(f"{n} {s}" for s, n in sorted(splits.items())),
+            "skipped": len(index["skipped"]),
+            "features": ", ".join(f"{k} {v}" for k, v in index["features"].items()),
+            "labels": ", ".join(index["labels"]["names"])}
+
+
 def folder_summary(path: Path) -> dict[str, object]:
     """A checkpoint directory (config.json) or a feature cache (index.json)."""
     if (path / "index.json").exists():
-        index = json.loads((path / "index.json").read_text(encoding="utf-8"))
-        splits: dict[str, int] = {}
-        for take in index["takes"]:
-            splits[take["split"]] = splits.get(take["split"], 0) + 1
-        return {"cache": str(path), "dataset": index["dataset"], "fps": f"{index['fps']:g}",
-                "takes": ", ".join(f"{n} {s}" for s, n in sorted(splits.items())),
-                "skipped": len(index["skipped"]),
-                "features": ", ".join(f"{k} {v}" for k, v in index["features"].items()),
-                "labels": ", ".join(index["labels"]["names"])}
+        try:
+            return cache_summary(path, json.loads((path / "index.json").read_text(encoding="utf-8")))
+        except (OSError, ValueError, KeyError, TypeError) as error:
+            raise InputFileError(path / "index.json", f"is not a cache index ({error!r})") from None
     checkpoint = load_checkpoint(path)
     config = checkpoint.config
     if config.get("format") != GESTURE_MODEL:

@@ -39,7 +39,7 @@ def claim_outputs(files: Named, force: bool, *, folders: Named | None = None,
             raise InputFileError(path, f"is a file; {name} names a folder to write")
         if path.exists() and not force and not wants_folder:
             raise InputFileError(path, "exists already (use --force to replace it)")
-        _check_writable(path if wants_folder else path.parent)
+        _check_writable(path, path if wants_folder else path.parent)
     if not force:
         refuse_replacing(path for name, path in outputs.items() if folders is None or name not in folders)
 
@@ -68,18 +68,18 @@ def _refuse_collisions(outputs: dict[str, Path], inputs: dict[str, Path]) -> Non
             raise InputFileError(path, f"is the input {name} and the output {seen[os.path.realpath(path)]}")
 
 
-def _check_writable(folder: Path) -> None:
+def _check_writable(output: Path, folder: Path) -> None:
     """Raise unless a file can be created in ``folder`` or in the nearest folder above it that exists."""
     existing = folder.absolute()
     while not existing.exists():
         existing = existing.parent
     if not existing.is_dir():
-        raise InputFileError(existing, "is a file, not a folder: outputs cannot be written under it")
+        raise InputFileError(output, f"cannot be written: {existing} is a file, not a folder")
     try:
         with tempfile.TemporaryFile(dir=existing):
             pass
     except OSError as error:
-        raise InputFileError(existing, f"cannot be written to ({error.strerror or error})") from None
+        raise InputFileError(output, f"cannot be written in {existing} ({error.strerror or error})") from None
 
 
 @contextlib.contextmanager
