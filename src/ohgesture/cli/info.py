@@ -6,10 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from ohgesture.checkpoint import GESTURE_MODEL, load_checkpoint
 from ohgesture.errors import InputFileError
-from ohgesture.features.audio import audio_summary
-from ohgesture.motion import read_bvh
 
 AUDIO_SUFFIXES = {".wav", ".flac", ".ogg", ".mp3"}
 
@@ -31,6 +28,8 @@ def run(args: argparse.Namespace) -> int:
     elif suffix == ".bvh":
         summary = bvh_summary(path)
     elif suffix in AUDIO_SUFFIXES:
+        from ohgesture.features.audio import audio_summary  # imported here, as below: info starts fast
+
         summary = {"file": str(path), **audio_summary(path)}
     else:
         raise InputFileError(path, "unknown file type (expected .bvh, .wav, .flac, .ogg or .mp3)")
@@ -40,6 +39,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def bvh_summary(path: Path) -> dict[str, object]:
+    from ohgesture.motion import read_bvh
+
     motion = read_bvh(path)
     skeleton = motion.skeleton
     layouts: dict[str, int] = {}
@@ -77,6 +78,8 @@ def folder_summary(path: Path) -> dict[str, object]:
             return cache_summary(path, json.loads((path / "index.json").read_text(encoding="utf-8")))
         except (OSError, ValueError, KeyError, TypeError) as error:
             raise InputFileError(path / "index.json", f"is not a cache index ({error!r})") from None
+    from ohgesture.checkpoint import GESTURE_MODEL, load_checkpoint
+
     checkpoint = load_checkpoint(path)
     config = checkpoint.config
     if config.get("format") != GESTURE_MODEL:
@@ -91,4 +94,6 @@ def folder_summary(path: Path) -> dict[str, object]:
             "fps": f"{config['fps']:g}", "clip": f"{config['clip_frames']} frames",
             "skeleton": f"{len(config['joints'])} of {checkpoint.skeleton.num_joints} joints generated",
             "audio": " + ".join(config["audio_features"]) + (" + text" if config["text"] else ""),
-            "emotions": ", ".join(config["labels"]["names"])}
+            "emotions": ", ".join(config["labels"]["names"]),
+            "speakers": ", ".join(f"{i} {name}" for i, name in enumerate(config.get("speakers") or []))
+            or "none"}
