@@ -16,6 +16,7 @@ import signal
 import stat
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -199,6 +200,7 @@ def test_two_concurrent_generate_runs_cannot_both_write_one_file(tmp_path, check
     assert codes == [0, 2], results
     [(_, _, loser)] = [r for r in results if r[0] == 2]
     assert len(message_lines(loser)) == 1 and "Traceback" not in loser and str(out) in loser, loser
+    assert "created by another program meanwhile" in loser or "exists already" in loser  # rename or start-up
     winner = next(r for r in results if r[0] == 0)
     assert "wrote" in winner[1] and read_bvh(out).num_frames > 0
     assert list(tmp_path.iterdir()) == [out]
@@ -469,16 +471,35 @@ def test_a_folder_output_that_is_a_file_is_refused(capsys, tmp_path, cache, corp
     assert out.read_text() == "keep me"
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
-def test_a_folder_without_write_permission_is_refused_before_any_work(capsys, tmp_path, checkpoint, cache):
-    locked = tmp_path / "locked"
-    locked.mkdir()
-    locked.chmod(0o500)
-    try:
-        refused(capsys, ["evaluate", "--checkpoint", checkpoint, "--data", cache, "--out", locked / "r.json"],
-                locked, "cannot be written")
-    finally:
-        locked.chmod(0o700)
+@pytest.fixture()
+def unwritable(tmp_path):
+    """A folder no file can be created in: a locked one, or for root (who writes anywhere) sysfs."""
+    if os.geteuid() == 0:
+        folder = Path("/sys")
+        try:
+            with tempfile.TemporaryFile(dir=folder):
+                pytest.skip("running as root, and /sys accepts files here")
+        except OSError:
+            yield folder
+        return
+    folder = tmp_path / "locked"
+    folder.mkdir()
+    folder.chmod(0o500)
+    yield folder
+    folder.chmod(0o700)
+
+
+@pytest.mark.parametrize("command", ["evaluate", "transcribe", "preprocess", "synthesize", "train"])
+def test_a_folder_without_write_permission_is_refused_before_any_work(capsys, checkpoint, cache, corpus,
+                                                                      speech, unwritable, command):
+    out = unwritable / "ohgesture-out.json"
+    argv = {"evaluate": ["evaluate", "--checkpoint", checkpoint, "--data", cache, "--out", out],
+            "transcribe": ["transcribe", speech, "--out", out],
+            "preprocess": ["preprocess", "--dataset", "folder", "--root", corpus, "--out", out],
+            "synthesize": ["synthesize", "--out", out],
+            "train": ["train", "--config", CONFIG, "--data", cache, "--out", out]}[command]
+    refused(capsys, argv, out, "cannot be written")
+    assert not out.exists()
 
 
 def test_a_config_that_is_not_text_is_one_line(capsys, tmp_path, cache):
