@@ -25,6 +25,7 @@ from common import REPO_ROOT, data_dir, machine_line
 
 from ohgesture import read_bvh
 from ohgesture.cli import main
+from ohgesture.evaluate import evaluate, markdown, write_report
 from ohgesture.features.audio import load_audio
 from ohgesture.metrics import (
     mean_acceleration,
@@ -41,27 +42,30 @@ SR = 16000
 FPS = 20.0
 TAKE_SECONDS = 5.0
 TRAIN_FRACTION = 0.8
+WRISTS = (12, 38)  # RightHand, LeftHand of the ZEGGS skeleton
 OTHER_SPEECH = ("2_scott_0_1_1.wav", "2_scott_0_2_2.wav", "2_scott_0_3_3.wav")
 
 
 def cut_corpus(out: Path) -> tuple[Motion, np.ndarray]:
-    """The first 80 % of the ZEGGS take as 5 s folder takes in ``out`` (split train); returns the held-out
-    last 20 %: its true motion (30 fps) and its speech (16 kHz)."""
+    """The ZEGGS take as a folder corpus in ``out``: 5 s takes, those of the first 80 % in the train
+    split, those of the last 20 % in the test split (for ``ohgesture evaluate``; training never reads
+    them). Returns the held-out part whole: its true motion (30 fps) and its speech (16 kHz)."""
     zeggs = data_dir() / "zeggs"
     motion = read_bvh(zeggs / "067_Speech_2_x_1_0_30fps.bvh")
     audio = load_audio(zeggs / "067_Speech_2_x_1_0.wav")
-    cut_seconds = TRAIN_FRACTION * motion.duration
+    cut = TRAIN_FRACTION * motion.duration
     out.mkdir(parents=True, exist_ok=True)
     rows = ["name,split"]
-    for index, start in enumerate(np.arange(0.0, cut_seconds - TAKE_SECONDS / 2, TAKE_SECONDS)):
-        stop = min(start + TAKE_SECONDS, cut_seconds)
-        name = f"take{index:02d}"
-        write_bvh(motion.slice(round(start * motion.fps), round(stop * motion.fps)), out / f"{name}.bvh")
-        soundfile.write(out / f"{name}.wav", audio[round(start * SR):round(stop * SR)], SR)
-        rows.append(f"{name},train")
+    for split, first, last in (("train", 0.0, cut), ("test", cut, motion.duration)):
+        for index, start in enumerate(np.arange(first, last - TAKE_SECONDS / 2, TAKE_SECONDS)):
+            stop = last if last - start < 1.5 * TAKE_SECONDS else start + TAKE_SECONDS
+            name = f"{split}{index:02d}"
+            write_bvh(motion.slice(round(start * motion.fps), round(stop * motion.fps)), out / f"{name}.bvh")
+            soundfile.write(out / f"{name}.wav", audio[round(start * SR):round(stop * SR)], SR)
+            rows.append(f"{name},{split}")
     (out / "labels.csv").write_text("\n".join(rows) + "\n")
-    held = motion.slice(round(cut_seconds * motion.fps), motion.num_frames)
-    return held, audio[round(cut_seconds * SR):round(cut_seconds * SR) + round(held.duration * SR)]
+    held = motion.slice(round(cut * motion.fps), motion.num_frames)
+    return held, audio[round(cut * SR):round(cut * SR) + round(held.duration * SR)]
 
 
 def other_speech(seconds: float) -> list[np.ndarray]:
@@ -73,6 +77,7 @@ def judge(positions: np.ndarray, audio: np.ndarray, others: list[np.ndarray]) ->
     """Smoothness and synchrony of one motion's joint positions (T, J, 3) at 20 fps."""
     return {
         "acceleration": mean_acceleration(positions, FPS),
+        "wrists": mean_acceleration(positions, FPS, WRISTS),
         "jerk": mean_jerk(positions, FPS),
         "speed": float(mean_speed(positions, FPS).mean()),
         "own": speed_onset_correlation(positions, FPS, audio, SR),
@@ -86,6 +91,7 @@ def summary(generated: list[dict[str, float]], truth: dict[str, float]) -> dict[
         **mean,
         "acceleration_ratio": mean["acceleration"] / truth["acceleration"],
         "jerk_ratio": mean["jerk"] / truth["jerk"],
+        "wrist_ratio": mean["wrists"] / truth["wrists"],
         "own_vs_truth": mean["own"] / truth["own"],
         "own_minus_other": mean["own"] - mean["other"],
     }
@@ -119,6 +125,7 @@ def main_script() -> None:
     parser.add_argument("--ddim", type=int, default=25)
     parser.add_argument("--smooth", type=float, action="append", default=[], help="cut-off (Hz) to try")
     parser.add_argument("--reuse", action="store_true")
+    parser.add_argument("--evaluate", action="store_true", help="also `ohgesture evaluate` the test take")
     parser.add_argument("--figure", type=Path, help="PNG of speed and onset curves, true vs generated")
     parser.add_argument("overrides", nargs="*")
     args = parser.parse_args()
@@ -144,11 +151,15 @@ def main_script() -> None:
             smoothed = smooth_rotations(motions[0], cutoff)
             curves[f"generated, --smooth {cutoff:g}"] = smoothed.global_positions()
         plot_speed_and_onsets(curves, FPS, audio, SR, args.figure)
+    if args.evaluate:
+        report = evaluate(checkpoint, args.work / "cache", "test", steps=args.ddim)
+        write_report(report, args.work / "report.json")
+        print(markdown(report))
     state = json.loads((checkpoint.parent / "losses.json").read_text()) if (
         checkpoint.parent / "losses.json").exists() else []
     print(f"trained steps: {len(state)}; total {time.perf_counter() - started:.0f} s")
-    keys = ("acceleration", "acceleration_ratio", "jerk_ratio", "speed", "own", "other", "own_vs_truth",
-            "own_minus_other")
+    keys = ("acceleration", "acceleration_ratio", "jerk_ratio", "wrist_ratio", "speed", "own", "other",
+            "own_vs_truth", "own_minus_other")
     print("| system | " + " | ".join(keys) + " |")
     print("|---" * (len(keys) + 1) + "|")
     for name, values in results.items():
