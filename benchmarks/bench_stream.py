@@ -138,7 +138,7 @@ def checkpoint(config: str, cache: Path, out: Path, *overrides: str) -> Path:
 
 TINY = ("train.steps=2", "train.batch_size=4")
 PAPER = ("train.steps=1", "train.batch_size=2", "data.text=false", "data.stride=20")  # as bench_generate
-LOOKAHEAD = "data.audio_lookahead=0.5"
+LOOKAHEAD = "data.audio_lookahead=0.5"  # half the training windows hide the audio after a random frame
 
 
 def row(name: str, runs: list[Run], seconds: float, memory: float) -> str:
