@@ -194,18 +194,16 @@ def test_lookahead_hands_frames_out_half_a_second_behind_the_audio(ahead, speech
     stream = GestureStream(ahead, mode="lookahead", lookahead=0.5, **CONTROLS)
     lookahead = round(0.5 * ahead.fps)
     hop = max(lookahead, ahead.overlap)
-    behind = []
+    behind, chunks = [], []
     for first in range(0, len(speech), 800):
-        stream.push(speech[first : first + 800])
+        chunks += stream.push(speech[first : first + 800])
         behind.append(round(min(first + 800, len(speech)) / SAMPLE_RATE * ahead.fps) - stream.frames)
-    stream.end()
+    chunks += stream.end()
     assert stream.frames == round(len(speech) / SAMPLE_RATE * ahead.fps)
     assert max(behind) <= hop + lookahead + 1
     whole = GestureStream(ahead, mode="lookahead", lookahead=0.5, **CONTROLS)
-    many = GestureStream(ahead, mode="lookahead", lookahead=0.5, **CONTROLS)
     one = concatenate(pushed(whole, speech, [len(speech)]))
-    ragged = concatenate(pushed(many, speech, [1, 0, 777, 5000, 3]))
-    assert np.array_equal(one.rotations, ragged.rotations)  # the same however the audio arrives
+    assert np.array_equal(one.rotations, concatenate(chunks).rotations)  # however the audio arrives
     assert np.isfinite(one.rotations).all()
 
 

@@ -434,8 +434,9 @@ class ClipStream:
     are there, and its frames are handed out as soon as no later clip changes them.
 
     Exact (``lookahead=None``): the offline schedule (:func:`clip_starts`); a clip is sampled when the
-    features of all its frames are final, and the previous clip's frames before its start are then
-    yielded (the full call and :meth:`GesturePipeline.stream` are this).
+    features of all its frames are final, and its frames before the next clip's start are yielded as
+    soon as that start is known: at once for a file, whose length is known (``frames``), else when the
+    next clip's features are final (the full call and :meth:`GesturePipeline.stream` are this).
     Look-ahead ``L`` frames: a clip every ``hop = max(L, overlap)`` frames, sampled as soon as the
     audio reaches ``L`` frames past the ``hop`` frames it emits; it sees the audio up to there and
     zeros after (the normalised mean: how ``data.audio_lookahead`` hides the audio in training). Its
@@ -452,6 +453,7 @@ class ClipStream:
         self.recent = Recent(None, 0)
         self.previous_start = self.emitted = 0
         self.finished = False
+        self.frames = frames  # the output's length, when known beforehand (a file)
         self.total_clips = None
         if frames is not None and lookahead is None:
             self.total_clips = len(clip_starts(frames, pipe.clip_frames, pipe.overlap))
@@ -471,16 +473,14 @@ class ClipStream:
         """(start, audio rows (N, Da)) of the next clip, if its inputs are there."""
         pipe, total = self.pipe, features.total_frames
         if self.lookahead is None:
-            clip, known = pipe.clip_frames, total if total is not None else features.frames
-            if total is None:
-                # a clip whose frames are all final keeps its start however long the audio turns out
-                starts = [s for s in clip_starts(known + 2 * clip, clip, pipe.overlap) if s + clip <= known]
-            else:
-                starts = clip_starts(total, clip, pipe.overlap)
+            starts, length = self._starts(features)
             if self.index >= len(starts):
                 return None
             start = starts[self.index]
-            return start, features.audio(start, min(start + clip, known))
+            stop = min(start + pipe.clip_frames, length or features.frames)
+            if total is None and stop > features.frames:
+                return None
+            return start, features.audio(start, stop)
         start = self.index * self.hop
         if total is not None:
             if start >= total:
@@ -495,10 +495,23 @@ class ClipStream:
         hidden = np.zeros((pipe.clip_frames - len(audio), audio.shape[1]), np.float32)
         return start, np.concatenate([audio, hidden])
 
+    def _starts(self, features) -> tuple[list[int], int | None]:
+        """The exact schedule's clip starts known so far, and the output's length if known.
+
+        With the length known (the audio has ended, or a file's length was given) it is the whole
+        schedule; else the clips whose frames are all final, whose starts do not depend on the length.
+        """
+        clip, overlap = self.pipe.clip_frames, self.pipe.overlap
+        length = features.total_frames if features.total_frames is not None else self.frames
+        if length is not None:
+            return clip_starts(length, clip, overlap), length
+        known = features.frames
+        return [s for s in clip_starts(known + 2 * clip, clip, overlap) if s + clip <= known], None
+
     def _add(self, start: int, audio: np.ndarray, features) -> Iterator[Motion]:
         pipe, request = self.pipe, self.request
         offset = start - self.previous_start
-        if self.previous is not None and self.lookahead is None:
+        if self.previous is not None and self.lookahead is None and self.emitted < start:
             yield self._rest_of_previous(offset)  # final: this clip only blends into frames after
             self.emitted = start
         text = self.text(start, start + len(audio))
@@ -520,6 +533,11 @@ class ClipStream:
         self.previous, self.previous_start = clip, start
         self.index += 1
         features.release(start)
+        if self.lookahead is None:
+            starts, length = self._starts(features)
+            if length is not None and self.index < len(starts):  # the next start is known: hand out now
+                yield self._rest_of_previous(starts[self.index] - start)
+                self.emitted = starts[self.index]
         if self.progress is not None and self.total_clips is not None:
             self.progress(self.index, self.total_clips)
 
