@@ -46,7 +46,7 @@ from ohgesture.motion.representation import root_state
 from ohgesture.motion.rotations import quat_slerp
 from ohgesture.motion.smoothing import check_cutoff, smooth_rotations
 from ohgesture.motion.subsets import resolve_joints, subset_motion, subset_skeleton
-from ohgesture.sampling import sample_clip
+from ohgesture.sampling import DEFAULT_SAMPLER, DEFAULT_STEPS, sample_clip
 
 EMOG_OVERLAP = 4
 
@@ -235,8 +235,8 @@ class GesturePipeline:
         emotion_to: str | None = None,
         mix: float | None = None,
         guidance: float = 1.0,
-        steps: int = 25,
-        sampler: str = "ddim",
+        steps: int = DEFAULT_STEPS,
+        sampler: str = DEFAULT_SAMPLER,
         seed: int = 0,
         seed_bvh=None,
         edit_joints=None,
