@@ -26,6 +26,7 @@ from ohgesture.errors import OhgestureError
 from ohgesture.features.audio import SAMPLE_RATE
 from ohgesture.motion import Motion
 from ohgesture.pipeline import ClipStream, GesturePipeline, StreamedFeatures
+from ohgesture.sampling import DEFAULT_SAMPLER, DEFAULT_STEPS
 
 DEFAULT_LOOKAHEAD_S = 0.5
 MIN_SAMPLE_RATE, MAX_SAMPLE_RATE = 4000, 384000
@@ -49,7 +50,7 @@ class GestureStream:
     def __init__(self, pipe: GesturePipeline, sample_rate: int = SAMPLE_RATE, mode: str = "exact",
                  lookahead: float | None = None, *, emotion: str | None = None,
                  emotion_to: str | None = None, mix: float | None = None, guidance: float = 1.0,
-                 steps: int = 25, sampler: str = "ddim", seed: int = 0, speaker=None):
+                 steps: int = DEFAULT_STEPS, sampler: str = DEFAULT_SAMPLER, seed: int = 0, speaker=None):
         self.pipe = pipe
         self.sample_rate = _checked_rate(sample_rate)
         self.mode = mode
