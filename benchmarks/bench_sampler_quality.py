@@ -1,0 +1,226 @@
+"""Sample quality per sampler setting: a trained tiny model's samples against DDIM 50's.
+
+Two trained tiny OHGesture models (the learning tests' settings): one on the synthetic corpus (20
+takes, 12 trained on; samples for the 8 unseen takes' speech), one on the real ZEGGS pair (400 steps;
+samples for its own speech). Each setting samples every consecutive clip of that speech in one batch,
+for several seeds, from the same initial noise per seed (DDIM and DPM-Solver++ are both deterministic
+given the noise), and is scored by:
+
+- FGD raw: the Frechet distance of per-frame features, generated vs real;
+- FGD encoded: the Frechet distance in the latent space of an FGD encoder trained on the same cache;
+- timing: on the synthetic corpus, BeatAlign (sigma 0.1 s) against the stressed-syllable onsets the
+  corpus was built from, as tests/test_learning.py scores it; on ZEGGS, the correlation between mean
+  joint speed and the audio's onset strength.
+
+Each score is the mean over the seeds; "vs DDIM 50" is the relative change of that mean, and the
+"DDIM 50, other seeds" row gives the seed-to-seed noise the changes should be read against.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from common import data_dir, machine_line
+
+from ohgesture.conditioning import Conditioning
+from ohgesture.config import load_config
+from ohgesture.data.normalize import denormalize
+from ohgesture.data.preprocess import PreprocessSettings, preprocess
+from ohgesture.data.synthetic import synthesize_take, write_corpus
+from ohgesture.data.windows import Cache, WindowDataset, WindowSettings, motion_windows
+from ohgesture.features.audio import load_audio
+from ohgesture.metrics import (
+    beat_align,
+    fgd,
+    load_motion_encoder,
+    motion_beats,
+    raw_fgd,
+    speed_onset_correlation,
+    train_motion_encoder,
+    windows_of,
+)
+from ohgesture.motion import decode
+from ohgesture.pipeline import GesturePipeline
+from ohgesture.sampling import sample_clip
+from ohgesture.train import Trainer
+from ohgesture.training_config import TrainConfig
+
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+ACOUSTIC_ONLY = PreprocessSettings(fps=15.0, speech_encoder=None, text=False)
+TAKES, SECONDS, CORPUS_SEED = 20, 20.0, 0
+FGD_WINDOW = 32
+SIGMA = 0.1
+SAMPLE_RATE = 16000
+
+
+@dataclass
+class Speech:
+    """Consecutive clips of held-out speech: a collated batch, where each clip comes from, and what
+    its timing is scored against."""
+
+    batch: dict[str, torch.Tensor]
+    take: np.ndarray  # (W,) index of the clip's take
+    start: np.ndarray  # (W,) first frame of the clip
+    onsets: list[np.ndarray] | None  # per take: stroke onsets (s), synthetic corpus only
+    audio: list[np.ndarray] | None  # per take: 16 kHz speech, ZEGGS only
+
+
+def clips(cache: Cache, splits: tuple[str, ...], frames: int, seed_frames: int) -> tuple[dict, np.ndarray,
+                                                                                         np.ndarray, list]:
+    settings = WindowSettings(clip_frames=frames, stride=frames, seed_frames=seed_frames,
+                              audio_features=["acoustic"])
+    parts = [WindowDataset(cache, split, settings) for split in splits]
+    items = [part[i] for part in parts for i in range(len(part))]
+    batch = {key: torch.stack([item[key] for item in items]) for key in items[0]}
+    offsets = np.cumsum([0] + [len(part.takes) for part in parts])[:-1]
+    take = np.concatenate([part.windows[:, 0] + offset for part, offset in zip(parts, offsets, strict=True)])
+    start = np.concatenate([part.windows[:, 1] for part in parts])
+    return batch, take, start, [t for part in parts for t in part.takes]
+
+
+def train_tiny(cache: Path, out: Path, *overrides: str) -> GesturePipeline:
+    if not (out / "checkpoint" / "config.json").exists():
+        config = load_config(TrainConfig, CONFIGS / "ohgesture_tiny.yaml", list(overrides))
+        Trainer(config, cache, out).fit()
+    return GesturePipeline.from_pretrained(out / "checkpoint")
+
+
+def fgd_encoder(cache: Path, out: Path) -> Path:
+    if not (out / "config.json").exists():
+        windows, _ = motion_windows(cache, "train", FGD_WINDOW, 4)
+        train_motion_encoder(windows, out, steps=600, batch_size=64, progress=False)
+    return out
+
+
+def synthetic_setup(folder: Path) -> tuple[GesturePipeline, Cache, Speech, Path]:
+    corpus, cache_dir = folder / "corpus", folder / "cache"
+    if not cache_dir.exists():
+        write_corpus(corpus, takes=TAKES, seconds=SECONDS, seed=CORPUS_SEED)
+        preprocess("folder", corpus, cache_dir, ACOUSTIC_ONLY)
+    cache = Cache(cache_dir)
+    pipe = train_tiny(cache_dir, folder / "run")
+    batch, take, start, takes = clips(cache, ("val", "test"), pipe.clip_frames, pipe.seed_frames)
+    names = [path.stem for path in sorted(corpus.glob("*.bvh"))]
+    onsets = [synthesize_take(names.index(t["name"]), seconds=SECONDS, seed=CORPUS_SEED).stroke_onsets
+              for t in takes]
+    return pipe, cache, Speech(batch, take, start, onsets, None), fgd_encoder(cache_dir, folder / "fgd")
+
+
+def zeggs_setup(folder: Path) -> tuple[GesturePipeline, Cache, Speech, Path]:
+    root, cache_dir = folder / "zeggs", folder / "cache"
+    if not cache_dir.exists():
+        root.mkdir(parents=True)
+        take = data_dir() / "zeggs" / "067_Speech_2_x_1_0"
+        os.symlink(f"{take}_30fps.bvh", root / "067_Speech_2.bvh")
+        os.symlink(f"{take}.wav", root / "067_Speech_2.wav")
+        preprocess("folder", root, cache_dir, ACOUSTIC_ONLY)
+    cache = Cache(cache_dir)
+    pipe = train_tiny(cache_dir, folder / "run", "train.steps=400", "data.stride=40")
+    batch, take, start, takes = clips(cache, ("train",), pipe.clip_frames, pipe.seed_frames)
+    audio = [load_audio(t["audio"]) for t in takes]
+    return pipe, cache, Speech(batch, take, start, None, audio), fgd_encoder(cache_dir, folder / "fgd")
+
+
+def generate(pipe: GesturePipeline, speech: Speech, sampler: str, steps: int, seed: int) -> np.ndarray:
+    """Raw motion features (W, N, J, C) of every clip. Without inpainting the deterministic samplers
+    draw only the initial noise from the generator: one seed, the same noise for every setting."""
+    batch = speech.batch
+    cond = Conditioning(audio=batch["audio"], emotion=batch["emotion"],
+                        speaker=torch.zeros_like(batch["speaker"]), seed=batch["seed"],
+                        seed_mask=batch["has_seed"])
+    normalised = sample_clip(pipe.model, cond, batch["audio"].shape[1], pipe.schedule, sampler=sampler,
+                             steps=steps, generator=torch.Generator().manual_seed(seed))
+    return denormalize(normalised.numpy(), pipe.statistics, "motion")
+
+
+def positions(pipe: GesturePipeline, features: np.ndarray) -> list[np.ndarray]:
+    return [decode(clip, pipe.skeleton, pipe.fps, pipe.representation).global_positions()
+            for clip in features]
+
+
+def timing(pipe: GesturePipeline, speech: Speech, clip_positions: list[np.ndarray]) -> float:
+    takes = int(speech.take.max()) + 1
+    if speech.onsets is not None:  # BeatAlign of each take's clips against its own onsets
+        beats = [[] for _ in range(takes)]
+        for clip, take, start in zip(clip_positions, speech.take, speech.start, strict=True):
+            beats[take].extend(motion_beats(clip, pipe.fps) + start / pipe.fps)
+        return float(np.mean([beat_align(speech.onsets[k], np.array(beats[k]), SIGMA) for k in range(takes)]))
+    scores = []
+    for k in range(takes):  # clips of a take in order make its whole motion
+        order = np.flatnonzero(speech.take == k)[np.argsort(speech.start[speech.take == k])]
+        motion = np.concatenate([clip_positions[i] for i in order])
+        scores.append(speed_onset_correlation(motion, pipe.fps, speech.audio[k], SAMPLE_RATE))
+    return float(np.mean(scores))
+
+
+def scores(pipe: GesturePipeline, speech: Speech, encoder, generated: np.ndarray) -> dict[str, float]:
+    real = denormalize(speech.batch["motion"].numpy(), pipe.statistics, "motion")  # (W, N, J, C)
+    flat = lambda x: x.reshape(*x.shape[:2], -1)  # noqa: E731
+    cut = lambda x: np.concatenate([windows_of(clip, FGD_WINDOW, 8) for clip in flat(x)])  # noqa: E731
+    return {"fgd_raw": raw_fgd(flat(real), flat(generated)),
+            "fgd": fgd(cut(real), cut(generated), encoder),
+            "timing": timing(pipe, speech, positions(pipe, generated))}
+
+
+def measure(pipe, speech, encoder, sampler: str, steps: int, seeds: list[int]) -> tuple[dict, float]:
+    results, seconds = [], 0.0
+    for seed in seeds:
+        start = time.perf_counter()
+        generated = generate(pipe, speech, sampler, steps, seed)
+        seconds += time.perf_counter() - start
+        results.append(scores(pipe, speech, encoder, generated))
+    return {key: float(np.mean([r[key] for r in results])) for key in results[0]}, seconds / len(seeds)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--settings", nargs="+", default=["ddim:25", "ddim:10", "dpmpp:25", "dpmpp:15",
+                                                          "dpmpp:10", "dpmpp:8", "dpmpp:6"])
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--corpora", nargs="+", default=["synthetic", "zeggs"],
+                        choices=["synthetic", "zeggs"])
+    parser.add_argument("--workdir", type=Path, help="keep the trained models here between runs")
+    parser.add_argument("--threads", type=int, default=min(2, os.cpu_count() or 1), help="torch threads")
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    print(f"# {machine_line()}, torch threads {torch.get_num_threads()}, "
+          f"load average {os.getloadavg()[0]:.1f} at start")
+    seeds = list(range(args.seeds))
+    with tempfile.TemporaryDirectory() as scratch:
+        folder = args.workdir or Path(scratch)
+        for corpus in args.corpora:
+            setup = synthetic_setup if corpus == "synthetic" else zeggs_setup
+            pipe, _, speech, encoder_dir = setup(folder / corpus)
+            encoder = load_motion_encoder(encoder_dir)
+            reference, _ = measure(pipe, speech, encoder, "ddim", 50, seeds)
+            noise_floor, _ = measure(pipe, speech, encoder, "ddim", 50, [s + 100 for s in seeds])
+            measured = "BeatAlign vs stroke onsets" if speech.onsets else "speed-onset correlation"
+            print(f"\n{corpus}: {len(speech.start)} clips of {pipe.clip_frames} frames, {args.seeds} seeds; "
+                  f"timing = {measured}")
+            print("| setting | FGD raw | vs DDIM 50 | FGD encoded | vs DDIM 50 | timing | vs DDIM 50 "
+                  "| s / batch |")
+            print("|---|---|---|---|---|---|---|---|")
+            rows = [("DDIM 50", reference, None), ("DDIM 50, other seeds", noise_floor, None)]
+            for text in args.settings:
+                sampler, steps = text.split(":")
+                result, seconds = measure(pipe, speech, encoder, sampler, int(steps), seeds)
+                rows.append((f"{'DPM-Solver++(2M)' if sampler == 'dpmpp' else sampler.upper()} {steps}",
+                             result, seconds))
+            for label, result, seconds in rows:
+                cells = []
+                for key in ("fgd_raw", "fgd", "timing"):
+                    change = (result[key] - reference[key]) / abs(reference[key])
+                    cells += [f"{result[key]:.4g}", f"{change:+.1%}"]
+                timing_cell = "" if seconds is None else f"{seconds:.2f}"
+                print(f"| {label} | " + " | ".join(cells) + f" | {timing_cell} |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
