@@ -32,7 +32,6 @@ def number(kind: type[int] | type[float], minimum: float | None = None, maximum:
             raise argparse.ArgumentTypeError(f"{text} is outside {_range(minimum, maximum, above)}")
         return value
 
-    parse.__name__ = kind.__name__  # argparse names the type in its messages
     return parse
 
 
