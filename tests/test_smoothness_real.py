@@ -18,11 +18,15 @@ from ohgesture.motion import read_bvh, resample, write_bvh
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 SR, FPS, TAKE_SECONDS, TRAIN_FRACTION = 16000, 20.0, 5.0, 0.8
-STEPS = 1000  # the config's own length: about 90 s on a quiet 2-core machine
-# Thresholds from the measured runs in docs/quality.md, with margin for the seed-to-seed spread.
+STEPS = 1000  # the config's own length: 82 s of training on a quiet 2-core machine (docs/PERFORMANCE.md),
+# about 2 minutes for the whole test; 22 minutes on the loaded machine it was measured on
+# Thresholds from the measured runs (docs/quality.md). This model, generating with seeds 0, 1, 2, gave an
+# acceleration ratio of 0.56, 0.69, 0.58, an own-speech correlation of 0.95, 0.79, 1.13 times the true
+# motion's (0.239), and own minus other (BEAT 2_scott_0_1_1) of 0.19, 0.21, 0.30.
 MAX_ACCELERATION_RATIO = 1.3  # mean acceleration within 1.3x of the true motion's (issue 17's target)
 MIN_ACCELERATION_RATIO = 0.4  # and not a figure that hardly moves
-MIN_OWN_MINUS_OTHER = 0.05  # the speed follows its own speech's onsets more than other speech's
+MIN_OWN_VS_TRUTH = 0.6  # issue 17 asks 0.8 of the mean over seeds; one seed spreads down to 0.79
+MIN_OWN_MINUS_OTHER = 0.1  # the speed follows its own speech's onsets more than other speech's
 
 
 def cut_take(data_dir, folder):
@@ -63,4 +67,5 @@ def test_held_out_zeggs_speech_gets_smooth_gestures_on_its_own_onsets(data_dir, 
     ratio = mean_acceleration(generated, FPS) / mean_acceleration(truth, FPS)
     own = speed_onset_correlation(generated, FPS, audio, SR)
     assert MIN_ACCELERATION_RATIO < ratio < MAX_ACCELERATION_RATIO
+    assert own > MIN_OWN_VS_TRUTH * speed_onset_correlation(truth, FPS, audio, SR)
     assert own - speed_onset_correlation(generated, FPS, other, SR) > MIN_OWN_MINUS_OTHER
