@@ -1,13 +1,17 @@
 """GesturePipeline: a checkpoint plus speech (and transcript, emotion, seed pose) in, a Motion out.
 
-Speech of any length: the features are computed once for the whole audio, then the model generates
+Speech of any length: the features are computed window by window as the clips need them
+(:mod:`ohgesture.features.incremental`, the same rows a live stream gets), and the model generates
 clips of the length it was trained on, each overlapping the previous one:
 
-- OHGesture: the last ``seed_frames`` (8) generated frames are the next clip's seed gesture ``s``;
-- EMoG: the next clip's first 4 frames are fixed to them by inpainting.
+- OHGesture: the ``seed_frames`` (8) generated frames just before a clip are its seed gesture ``s``,
+  as a training window's seed is the frames before it;
+- EMoG: the frames a clip shares with the previous one (4) are fixed to them by inpainting.
 
-A seed pose (a BVH leading into the speech) seeds the first clip the same way, and the first frames
-fade in from its last pose, so the gestures start where the seed motion ends.
+Every clip has the trained length: the last one ends with the audio, overlapping the one before by as
+much as it takes (a shorter, zero-padded clip would show the models frames they never saw in training).
+A seed pose (a BVH leading into the speech) seeds the first clip the same way: OHGesture's first frames
+fade in from its last pose, and EMoG's first 4 frames are the seed's last 4 (no fade: they already are).
 
 Over each overlap the two clips are cross-faded in rotation space (slerp, root translation linearly).
 No tail is dropped: the output has ``round(duration * fps)`` frames. Each clip draws its noise from a
@@ -30,8 +34,10 @@ from ohgesture.checkpoint import CheckpointError, load_checkpoint
 from ohgesture.conditioning import Conditioning
 from ohgesture.data.normalize import denormalize, normalize
 from ohgesture.diffusion import Known, make_schedule
-from ohgesture.errors import OhgestureError
-from ohgesture.features.audio import AcousticSettings, acoustic_features, load_audio, motion_frame_count
+from ohgesture.diffusion.threshold import DynamicThreshold
+from ohgesture.errors import LabelError, OhgestureError
+from ohgesture.features.audio import SAMPLE_RATE, AcousticSettings, load_audio, motion_frame_count
+from ohgesture.features.incremental import AcousticStream, FeatureStream, SpeechStream, WindowedStream
 from ohgesture.features.labels import LabelSet
 from ohgesture.features.text import Word, read_transcript, text_features
 from ohgesture.models.registry import build_model
@@ -40,7 +46,7 @@ from ohgesture.motion.representation import root_state
 from ohgesture.motion.rotations import quat_slerp
 from ohgesture.motion.smoothing import check_cutoff, smooth_rotations
 from ohgesture.motion.subsets import resolve_joints, subset_motion, subset_skeleton
-from ohgesture.sampling import sample_clip
+from ohgesture.sampling import DEFAULT_SAMPLER, DEFAULT_STEPS, sample_clip
 
 EMOG_OVERLAP = 4
 
@@ -50,6 +56,7 @@ class Request:
     """Everything one generation asks for, resolved to ids and arrays."""
 
     emotion: int
+    speaker: int
     emotion_to: int | None
     mix: float | None
     guidance: float
@@ -85,6 +92,7 @@ class GesturePipeline:
         self.skeleton = subset_skeleton(self.full_skeleton, record["joints"])
         self.representation = Representation.from_dict(record["representation"])
         self.labels = LabelSet(record["labels"]["title"], record["labels"]["names"])
+        self.speakers = list(record.get("speakers") or [])
         self.fps = float(record["fps"])
         self.clip_frames = int(record["clip_frames"])
         self.seed_frames = int(record["seed_frames"])
@@ -95,6 +103,10 @@ class GesturePipeline:
                 f"clips of {self.clip_frames} frames are too short for "
                 f"{self.overlap} overlapping and {self.seed_frames} seed frames",
             )
+        self.threshold = x0_threshold(self.model.prediction, record.get("x0_bound"))
+        self._speech_encoder = None
+        # the share of training windows whose audio was hidden after a random point (0: none)
+        self.audio_lookahead = float(record["train_config"]["data"].get("audio_lookahead", 0.0))
         self.schedule = make_schedule(
             record["train_config"]["diffusion"]["schedule"], record["train_config"]["diffusion"]["steps"]
         )
@@ -105,27 +117,45 @@ class GesturePipeline:
 
     # -- features ---------------------------------------------------------------------------------
 
-    def audio_features(self, audio: np.ndarray) -> np.ndarray:
-        """(T, Da) normalised speech features of 16 kHz audio, as the model was trained on."""
-        frames = motion_frame_count(len(audio), self.fps)
-        parts = []
+    def feature_stream(self) -> FeatureStream:
+        """Incremental speech features as the model was trained on (not yet normalised).
+
+        The pipeline's offline features are this stream's rows with all the audio pushed at once, so
+        a live stream and a call on the whole file see the same features, bit for bit.
+        """
+        streams: dict[str, WindowedStream] = {}
         for name in self.record["audio_features"]:
             if name == "acoustic":
                 settings = AcousticSettings(**(self.record.get("acoustic_settings") or {}))
-                values = acoustic_features(audio, self.fps, frames, settings)
+                streams[name] = AcousticStream(settings, self.fps)
             else:
-                from ohgesture.features.speech_encoder import make_speech_encoder
+                streams[name] = SpeechStream(self.speech_encoder(), self.fps)
+        return FeatureStream(streams, self.fps)
 
-                preprocess = self.record["preprocess"]
-                encoder = make_speech_encoder(
-                    preprocess["speech_encoder"],
-                    preprocess["speech_encoder_path"],
-                    preprocess["speech_encoder_layer"],
-                    device=str(self.device),
-                )
-                values = encoder.features(audio, self.fps, frames)
-            parts.append(normalize(values, self.statistics, name))
-        return np.concatenate(parts, axis=-1)
+    def speech_encoder(self):
+        """The checkpoint's speech encoder, loaded once."""
+        if self._speech_encoder is None:
+            from ohgesture.features.speech_encoder import make_speech_encoder
+
+            preprocess = self.record["preprocess"]
+            self._speech_encoder = make_speech_encoder(
+                preprocess["speech_encoder"],
+                preprocess["speech_encoder_path"],
+                preprocess["speech_encoder_layer"],
+                device=str(self.device),
+            )
+        return self._speech_encoder
+
+    def normalized(self, rows: dict[str, np.ndarray]) -> np.ndarray:
+        """(T, Da): each feature's rows normalised with the training statistics, side by side."""
+        return np.concatenate([normalize(rows[name], self.statistics, name) for name in rows], axis=-1)
+
+    def audio_features(self, audio: np.ndarray) -> np.ndarray:
+        """(T, Da) normalised speech features of 16 kHz audio, as the model was trained on."""
+        features = self.feature_stream()
+        features.push(np.asarray(audio, np.float32))
+        features.end()
+        return self.normalized(features.rows(0, features.total_frames))
 
     def text_features(self, words: Sequence[Word], frames: int) -> np.ndarray | None:
         return text_features(words, self.fps, frames) if self.record["text"] else None
@@ -147,7 +177,7 @@ class GesturePipeline:
     def __call__(self, audio, transcript=None, *, smooth: float | None = None, **options) -> Motion:
         """Gestures for ``audio`` (a path or 16 kHz samples), as long as the audio, on the full skeleton.
 
-        Takes the options of :meth:`stream` and :meth:`stream_features`; returns their chunks joined.
+        Takes the options of :meth:`stream` and :meth:`request`; returns the stream's chunks joined.
         ``smooth``: a cut-off in Hz for a zero-phase low-pass of the whole motion (``smooth_rotations``;
         it needs the future frames, so :meth:`stream` has no such option); None leaves the motion as sampled.
         """
@@ -156,81 +186,73 @@ class GesturePipeline:
         motion = concatenate(list(self.stream(audio, transcript, **options)))
         return motion if smooth is None else smooth_rotations(motion, smooth)
 
-    def stream(self, audio, transcript=None, *, asr: bool = False, **controls) -> Iterator[Motion]:
+    def stream(
+        self, audio, transcript=None, *, asr: bool = False, progress=None, **controls
+    ) -> Iterator[Motion]:
         """Yield the motion in chunks as clips finish; together they are exactly a full call's frames.
 
+        The features are computed clip by clip as the clips need them (a second of audio at a time),
+        so the first chunk comes after about two clips' worth of work, however long the audio.
         ``transcript``: a transcript file (TextGrid, JSON, TSV, text); ``asr``: transcribe the speech
-        instead. ``controls``: those of :meth:`stream_features`.
+        instead; ``progress(done, total)`` after each clip. ``controls``: those of :meth:`request`.
         """
         samples = load_audio(audio) if isinstance(audio, str | os.PathLike) else np.asarray(audio, np.float32)
-        words = self._words(samples, transcript, asr)
-        audio_features = self.audio_features(samples)
-        frames = len(audio_features)
+        frames = motion_frame_count(len(samples), self.fps)
         if frames < 1:
             raise OhgestureError("the audio is shorter than one motion frame")
-        yield from self.stream_features(audio_features, self.text_features(words, frames), **controls)
+        words = self._words(samples, transcript, asr)
+        text = self.text_features(words, frames)
+        clips = ClipStream(self, self.request(frames, **controls), _rows_of(text), progress, frames)
+        features = StreamedFeatures(self, self.feature_stream())
+        for first in range(0, len(samples), SAMPLE_RATE):
+            features.push(samples[first : first + SAMPLE_RATE])
+            yield from clips.run(features)
+        features.end(frames)
+        yield from clips.run(features)
 
     def stream_features(
         self,
         audio_features: np.ndarray,
         text_features: np.ndarray | None = None,
         *,
+        progress=None,
+        **controls,
+    ) -> Iterator[Motion]:
+        """:meth:`stream` from precomputed, normalised features (T, Da) and (T, Dt) (evaluation uses it).
+
+        ``controls``: those of :meth:`request`; ``progress(done, total)`` after each clip.
+        """
+        frames = len(audio_features)
+        clips = ClipStream(self, self.request(frames, **controls), _rows_of(text_features), progress, frames)
+        yield from clips.run(PrecomputedFeatures(audio_features))
+
+    def request(
+        self,
+        frames: int | None = None,
+        *,
         emotion: str | None = None,
+        speaker: str | int | None = None,
         emotion_to: str | None = None,
         mix: float | None = None,
         guidance: float = 1.0,
-        steps: int = 25,
-        sampler: str = "ddim",
+        steps: int = DEFAULT_STEPS,
+        sampler: str = DEFAULT_SAMPLER,
         seed: int = 0,
         seed_bvh=None,
         edit_joints=None,
         reference=None,
-        progress=None,
-    ) -> Iterator[Motion]:
-        """:meth:`stream` from precomputed, normalised features (T, Da) and (T, Dt) (evaluation uses it).
+    ) -> Request:
+        """The generation controls, checked and resolved (``frames``: the output's length, if known).
 
         ``emotion``: a name of the checkpoint's label set (None: the null emotion; EMoG reads it from
-        the audio); ``guidance``: gamma of classifier-free guidance (Eq. 1.9, 1 = the conditional
-        model); ``emotion_to`` and ``mix``: interpolate between two emotions (mix 1 = ``emotion``);
-        ``steps`` and ``sampler`` ("ddim" or "ddpm"); ``seed``: same seed, same motion; ``seed_bvh``: a
-        motion (BVH path or Motion) whose end the gestures start from; ``edit_joints`` (names or
-        groups) with ``reference``: regenerate only those joints of the reference; ``progress(done,
-        total)`` after each clip.
+        the audio); ``speaker``: a speaker of the training data, by name or id (see
+        :meth:`speaker_id`; None: the null speaker, which training drops to); ``guidance``: gamma of
+        classifier-free guidance (Eq. 1.9, 1 = the conditional model); ``emotion_to`` and ``mix``:
+        interpolate between two emotions (mix 1 = ``emotion``); ``steps`` and ``sampler`` ("ddim" or
+        "ddpm"); ``seed``: same seed, same motion; ``seed_bvh``: a motion (BVH path or Motion) whose
+        end the gestures start from; ``edit_joints`` (names or groups) with ``reference``: regenerate
+        only those joints of the reference (needs ``frames``).
         """
-        frames = len(audio_features)
-        request = self._request(
-            frames, emotion, emotion_to, mix, guidance, steps, sampler, seed, seed_bvh, edit_joints, reference
-        )
-        yield from self._generate(audio_features, text_features, request, progress)
-
-    def _words(self, samples: np.ndarray, transcript, asr: bool) -> list[Word]:
-        if not self.record["text"]:
-            if transcript is not None or asr:
-                warnings.warn("the checkpoint was trained without text: a transcript has no effect",
-                              stacklevel=3)
-            return []
-        if transcript is not None:
-            return read_transcript(transcript, samples)
-        if asr:
-            from ohgesture.features.asr import transcribe
-
-            return transcribe(samples)
-        return []
-
-    def _request(
-        self,
-        frames,
-        emotion,
-        emotion_to,
-        mix,
-        guidance,
-        steps,
-        sampler,
-        seed,
-        seed_bvh,
-        edit_joints,
-        reference,
-    ) -> Request:
         trained_steps = len(self.schedule.betas)
         if not 1 <= steps <= trained_steps:
             raise OhgestureError(f"steps must be between 1 and the {trained_steps} the model was trained "
@@ -250,6 +272,8 @@ class GesturePipeline:
         if edit_joints is not None:
             if reference is None:
                 raise OhgestureError("editing joints needs a reference motion to keep the rest from")
+            if frames is None:
+                raise OhgestureError("editing joints needs the whole audio (it is not available live)")
             reference_motion = _motion(reference)
             if reference_motion.duration < (frames - 1) / self.fps:
                 name = "the reference" if isinstance(reference, Motion) else str(reference)
@@ -260,6 +284,7 @@ class GesturePipeline:
             mask[resolve_joints(self.skeleton, edit_joints)] = True
         return Request(
             emotion_id,
+            self.speaker_id(speaker),
             target,
             mix,
             guidance,
@@ -272,56 +297,62 @@ class GesturePipeline:
             reference_motion,
         )
 
-    def _generate(
-        self, audio: np.ndarray, text: np.ndarray | None, request: Request, progress
-    ) -> Iterator[Motion]:
-        """Clip after clip; each chunk is yielded once the next clip has been blended into its end."""
-        frames = len(audio)
-        starts = clip_starts(frames, self.clip_frames, self.overlap)
-        previous = previous_features = None
-        previous_start = emitted = 0
-        if progress is not None:
-            progress(0, len(starts))
-        for index, start in enumerate(starts):
-            stop = min(start + self.clip_frames, frames)
-            features = self._sample(index, start, stop, audio, text, request, previous_features)
-            offset = start - previous_start
-            clip = self._decode(features, previous, offset)
-            if index == 0 and request.seed_features is not None:
-                clip = crossfade(self._held(request.seed_features[-1], self.overlap or 1), clip)
-            if previous is not None:
-                clip = crossfade(previous.slice(offset, previous.num_frames), clip)
-                yield self._output(previous.slice(emitted - previous_start, offset), request, emitted)
-                emitted = start
-            previous, previous_features, previous_start = clip, features, start
-            if progress is not None:
-                progress(index + 1, len(starts))
-        yield self._output(previous.slice(emitted - previous_start, previous.num_frames), request, emitted)
+    def speaker_id(self, speaker: str | int | None) -> int:
+        """The id of a training speaker given by name (case ignored) or by id; -1 (the null) for None."""
+        if speaker is None:
+            return -1
+        if not self.speakers:
+            raise LabelError("this checkpoint was trained without speaker labels")
+        text = str(speaker)
+        folded = [name.lower() for name in self.speakers]
+        if text.lower() in folded:
+            return folded.index(text.lower())
+        if text.isdigit() and int(text) < len(self.speakers):
+            return int(text)
+        raise LabelError(f"unknown speaker '{speaker}'; valid: {', '.join(self.speakers)} "
+                         f"(or ids 0..{len(self.speakers) - 1})")
+
+    def _words(self, samples: np.ndarray, transcript, asr: bool) -> list[Word]:
+        if not self.record["text"]:
+            if transcript is not None or asr:
+                warnings.warn("the checkpoint was trained without text: a transcript has no effect",
+                              stacklevel=3)
+            return []
+        if transcript is not None:
+            return read_transcript(transcript, samples)
+        if asr:
+            from ohgesture.features.asr import transcribe
+
+            return transcribe(samples)
+        return []
 
     def _sample(
         self,
         index: int,
         start: int,
-        stop: int,
         audio: np.ndarray,
         text: np.ndarray | None,
         request: Request,
-        previous: np.ndarray | None,
+        recent: Recent,
+        shared: int | None = None,
     ) -> np.ndarray:
-        """One clip of normalised features (N, J, C)."""
-        length = stop - start
+        """One clip of normalised features (N, J, C) from its audio (N, Da) and text (N, Dt) rows;
+        ``recent``: the frames generated before; ``shared``: at most so many of them inpainted (EMoG)."""
+        length = len(audio)
         device = self.device
         as_batch = lambda values: torch.from_numpy(np.ascontiguousarray(values))[None].to(device)  # noqa: E731
-        seed_tokens, overlap_values = self._seed(index, request, previous)
+        seed_tokens, overlap_values = self._seed(index, start, request, recent)
+        if overlap_values is not None and shared is not None:
+            overlap_values = overlap_values[:shared]
         cond = Conditioning(
-            audio=as_batch(audio[start:stop]),
-            text=None if text is None else as_batch(text[start:stop]),
+            audio=as_batch(audio),
+            text=None if text is None else as_batch(text),
             emotion=torch.tensor([request.emotion], device=device),
-            speaker=torch.tensor([-1], device=device),
+            speaker=torch.tensor([request.speaker], device=device),
             seed=None if seed_tokens is None else as_batch(seed_tokens),
             seed_mask=None if seed_tokens is None else torch.tensor([True], device=device),
         )
-        known = self._known(length, start, stop, request, overlap_values)
+        known = self._known(length, start, start + length, request, overlap_values)
         generator = torch.Generator(device).manual_seed(
             int(np.random.SeedSequence([request.seed, index]).generate_state(1)[0])
         )
@@ -338,25 +369,23 @@ class GesturePipeline:
             mix=request.mix,
             known=known,
             generator=generator,
+            threshold=self.threshold,
         )
         return clip[0].cpu().numpy()
 
-    def _seed(self, index: int, request: Request, previous: np.ndarray | None):
+    def _seed(self, index: int, start: int, request: Request, recent: Recent):
         """(OHGesture's seed condition (S, J, C), or None; EMoG's frames to inpaint at the start, or None).
 
-        OHGesture's seed is the S frames just before the clip, as in training: the seed pose's last
-        frames for the first clip, then the previous clip's frames before the overlap. EMoG fixes its
-        first 4 frames by inpainting: the seed pose's last frames, then the previous clip's last frames.
+        OHGesture's seed is the S frames just before the clip, as a training window's: the seed pose's
+        last frames for the first clip, then the generated frames before ``start``. EMoG fixes the frames
+        it shares with the clips before by inpainting: the seed pose's last 4 frames for the first clip.
         """
         if self.model.seed_gesture:
-            if index == 0:
-                source = request.seed_features
-            else:
-                end = len(previous) - self.overlap
-                source = previous[end - self.seed_frames : end]
+            source = request.seed_features if index == 0 else recent.before(start, self.seed_frames)
             return (None if source is None else _fit_frames(source, self.seed_frames, pad_front=True)), None
-        source = request.seed_features if index == 0 else previous
-        return None, (None if source is None else source[-EMOG_OVERLAP:])
+        if index == 0:
+            return None, (None if request.seed_features is None else request.seed_features[-EMOG_OVERLAP:])
+        return None, recent.after(start)
 
     def _known(
         self, length: int, start: int, stop: int, request: Request, overlap_values: np.ndarray | None
@@ -400,14 +429,208 @@ class GesturePipeline:
         return expand_motion(motion, self.full_skeleton, reference)
 
 
+class ClipStream:
+    """The pipeline's clip schedule, run as the features arrive: each clip is sampled once its inputs
+    are there, and its frames are handed out as soon as no later clip changes them.
+
+    Exact (``lookahead=None``): the offline schedule (:func:`clip_starts`); a clip is sampled when the
+    features of all its frames are final, and the previous clip's frames before its start are then
+    yielded (the full call and :meth:`GesturePipeline.stream` are this).
+    Look-ahead ``L`` frames: a clip every ``hop = max(L, overlap)`` frames, sampled as soon as the
+    audio reaches ``L`` frames past the ``hop`` frames it emits; it sees the audio up to there and
+    zeros after (the normalised mean: how ``data.audio_lookahead`` hides the audio in training). Its
+    first ``overlap`` frames are cross-faded from the previous clip, which seeds it as offline.
+    """
+
+    def __init__(self, pipe: GesturePipeline, request: Request, text, progress=None,
+                 frames: int | None = None, lookahead: int | None = None):
+        self.pipe, self.request, self.text, self.progress = pipe, request, text, progress
+        self.lookahead = lookahead
+        self.hop = None if lookahead is None else max(lookahead, pipe.overlap, 1)
+        self.index = 0
+        self.previous: Motion | None = None
+        self.recent = Recent(None, 0)
+        self.previous_start = self.emitted = 0
+        self.finished = False
+        self.total_clips = None
+        if frames is not None and lookahead is None:
+            self.total_clips = len(clip_starts(frames, pipe.clip_frames, pipe.overlap))
+        if progress is not None and self.total_clips is not None:
+            progress(0, self.total_clips)
+
+    def run(self, features) -> Iterator[Motion]:
+        """Sample every clip whose inputs ``features`` now hold; yield the chunks that became final."""
+        while not self.finished and (clip := self._next_clip(features)) is not None:
+            yield from self._add(*clip, features)
+        if features.total_frames is not None and not self.finished:
+            self.finished = True
+            if self.lookahead is None:
+                yield self._rest_of_previous(self.previous.num_frames)
+
+    def _next_clip(self, features) -> tuple[int, np.ndarray] | None:
+        """(start, audio rows (N, Da)) of the next clip, if its inputs are there."""
+        pipe, total = self.pipe, features.total_frames
+        if self.lookahead is None:
+            clip, known = pipe.clip_frames, total if total is not None else features.frames
+            if total is None:
+                # a clip whose frames are all final keeps its start however long the audio turns out
+                starts = [s for s in clip_starts(known + 2 * clip, clip, pipe.overlap) if s + clip <= known]
+            else:
+                starts = clip_starts(total, clip, pipe.overlap)
+            if self.index >= len(starts):
+                return None
+            start = starts[self.index]
+            return start, features.audio(start, min(start + clip, known))
+        start = self.index * self.hop
+        if total is not None:
+            if start >= total:
+                self.finished = True
+                return None
+            audio = features.audio(start, min(start + pipe.clip_frames, total))
+        else:
+            cut = start + self.hop + self.lookahead
+            if not features.reaches(cut):
+                return None
+            audio = features.audio_if_ended(start, cut)
+        hidden = np.zeros((pipe.clip_frames - len(audio), audio.shape[1]), np.float32)
+        return start, np.concatenate([audio, hidden])
+
+    def _add(self, start: int, audio: np.ndarray, features) -> Iterator[Motion]:
+        pipe, request = self.pipe, self.request
+        offset = start - self.previous_start
+        if self.previous is not None and self.lookahead is None:
+            yield self._rest_of_previous(offset)  # final: this clip only blends into frames after
+            self.emitted = start
+        text = self.text(start, start + len(audio))
+        shared = None if self.lookahead is None else pipe.overlap  # not the guesses made further ahead
+        values = pipe._sample(self.index, start, audio, text, request, self.recent, shared)
+        self.recent = self.recent.extended(values, start, pipe.clip_frames + pipe.seed_frames)
+        clip = pipe._decode(values, self.previous, offset)
+        if self.index == 0 and request.seed_features is not None and pipe.model.seed_gesture:
+            clip = crossfade(pipe._held(request.seed_features[-1], pipe.overlap), clip)
+        if self.previous is not None:
+            blend_stop = self.previous.num_frames if self.lookahead is None else offset + pipe.overlap
+            clip = crossfade(self.previous.slice(offset, blend_stop), clip)
+        if self.lookahead is not None:
+            stop = start + self.hop
+            if features.total_frames is not None:
+                stop = min(stop, features.total_frames)
+            yield self._chunk(clip.slice(0, stop - start), start)
+            self.emitted = stop
+        self.previous, self.previous_start = clip, start
+        self.index += 1
+        features.release(start)
+        if self.progress is not None and self.total_clips is not None:
+            self.progress(self.index, self.total_clips)
+
+    def _rest_of_previous(self, stop: int) -> Motion:
+        """The previous clip's frames from the first not yet emitted to ``stop`` (clip-relative)."""
+        return self._chunk(self.previous.slice(self.emitted - self.previous_start, stop), self.emitted)
+
+    def _chunk(self, motion: Motion, first_frame: int) -> Motion:
+        return self.pipe._output(motion, self.request, first_frame)
+
+
+class PrecomputedFeatures:
+    """Normalised audio features (T, Da) computed beforehand: all final (evaluation uses them)."""
+
+    def __init__(self, audio: np.ndarray):
+        self.values = audio
+        self.frames = self.total_frames = len(audio)
+
+    def audio(self, start: int, stop: int) -> np.ndarray:
+        return self.values[start:stop]
+
+    def release(self, before_frame: int) -> None:
+        """Nothing to free: the caller holds the features."""
+
+
+class StreamedFeatures:
+    """A :class:`FeatureStream` read through the checkpoint's normalisation (what ClipStream reads)."""
+
+    def __init__(self, pipe: GesturePipeline, stream: FeatureStream):
+        self.pipe, self.stream = pipe, stream
+
+    @property
+    def frames(self) -> int:
+        return self.stream.frames
+
+    @property
+    def total_frames(self) -> int | None:
+        return self.stream.total_frames
+
+    def push(self, samples: np.ndarray) -> None:
+        self.stream.push(samples)
+
+    def end(self, total_frames: int | None = None) -> None:
+        self.stream.end(total_frames)
+
+    def reaches(self, frame: int) -> bool:
+        """Whether the audio received reaches the sample of frame ``frame``."""
+        return round(frame / self.pipe.fps * SAMPLE_RATE) <= self.stream.received
+
+    def audio(self, start: int, stop: int) -> np.ndarray:
+        return self.pipe.normalized(self.stream.rows(start, stop))
+
+    def audio_if_ended(self, start: int, cut: int) -> np.ndarray:
+        return self.pipe.normalized(self.stream.rows_if_ended(start, cut))
+
+    def release(self, before_frame: int) -> None:
+        self.stream.release(before_frame)
+
+
+def _rows_of(text: np.ndarray | None):
+    """The text rows of frames ``[start, stop)`` of a precomputed (T, Dt) array, or None."""
+    return lambda start, stop: None if text is None else text[start:stop]
+
+
+@dataclass(frozen=True)
+class Recent:
+    """The generated features (T', J, C) of the frames from ``start`` on, the newest clip's where clips
+    overlap: where the next clip's seed (the frames before it) and inpainted overlap come from."""
+
+    features: np.ndarray | None
+    start: int
+
+    def extended(self, clip: np.ndarray, start: int, keep: int) -> Recent:
+        """With ``clip`` (N, J, C) generated from frame ``start`` on; only the last ``keep`` frames."""
+        if self.features is None:
+            joined, first = clip, start
+        else:
+            joined, first = np.concatenate([self.features[: start - self.start], clip]), self.start
+        drop = max(len(joined) - keep, 0)
+        return Recent(joined[drop:], first + drop)
+
+    def before(self, start: int, count: int) -> np.ndarray:
+        """The (up to) ``count`` frames before frame ``start``."""
+        end = start - self.start
+        return self.features[max(end - count, 0) : end]
+
+    def after(self, start: int) -> np.ndarray:
+        """The frames from ``start`` on that are generated already: a clip's overlap with the ones before."""
+        return self.features[start - self.start :]
+
+
+def x0_threshold(prediction: str, bound: float | None) -> DynamicThreshold | None:
+    """Dynamic thresholding for the x0 estimates of eps and v models (their noisiest steps multiply the
+    network's errors by up to ~157), to the training motion's own 99.5th percentile of |x0| (recorded at
+    training; 3, a standard normal's 99.7 %, for checkpoints from before). x0 models are left as they are."""
+    if prediction == "x0":
+        return None
+    return DynamicThreshold(0.995, 3.0 if bound is None else bound)
+
+
 def clip_starts(frames: int, clip: int, overlap: int) -> list[int]:
-    """First frames of the clips covering ``frames``: each clip starts ``clip - overlap`` after the last."""
+    """First frames of the clips covering ``frames``: each clip starts ``clip - overlap`` after the last,
+    but the last one ends with the audio (overlapping the one before by more), so every clip is full."""
     step = clip - overlap
     if step < 1:
         raise OhgestureError(f"clips of {clip} frames cannot overlap by {overlap}")
     starts = [0]
     while starts[-1] + clip < frames:
         starts.append(starts[-1] + step)
+    if len(starts) > 1:
+        starts[-1] = frames - clip
     return starts
 
 

@@ -16,13 +16,15 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-import roma
-import torch
 from scipy.spatial.transform import Rotation
+
+# roma and torch are imported in the tensor branches only: numpy callers (reading a BVH file) need
+# neither, and torch takes a second to import.
 
 
 def _is_torch(x) -> bool:
-    return isinstance(x, torch.Tensor)
+    """Whether ``x`` is a ``torch.Tensor`` (or a subclass), told from its class so as not to load torch."""
+    return any(cls.__module__ == "torch" and cls.__name__ == "Tensor" for cls in type(x).__mro__)
 
 
 def _scipy(quats: np.ndarray) -> Rotation:
@@ -43,6 +45,8 @@ def euler_to_quat(angles, order: str, degrees: bool = True):
     """(..., K) intrinsic Euler angles about the K axes of ``order`` -> (..., 4) quaternions."""
     order = _check_order(order)
     if _is_torch(angles):
+        import roma
+
         return roma.quat_xyzw_to_wxyz(roma.euler_to_unitquat(order, angles, degrees=degrees))
     angles = np.asarray(angles, dtype=np.float64)
     rotation = Rotation.from_euler(order, angles.reshape(-1, len(order)), degrees=degrees)
@@ -57,6 +61,8 @@ def quat_to_euler(quats, order: str, degrees: bool = True):
     if len(_check_order(order)) != 3:
         raise ValueError(f"converting to Euler angles needs three axes, not {order!r}")
     if _is_torch(quats):
+        import roma
+
         return roma.unitquat_to_euler(order, roma.quat_wxyz_to_xyzw(quats), degrees=degrees)
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="Gimbal lock detected")
@@ -67,6 +73,8 @@ def quat_to_euler(quats, order: str, degrees: bool = True):
 def quat_to_matrix(quats):
     """(..., 4) -> (..., 3, 3)."""
     if _is_torch(quats):
+        import roma
+
         return roma.unitquat_to_rotmat(roma.quat_wxyz_to_xyzw(quats))
     return _scipy(quats).as_matrix().reshape(*np.shape(quats)[:-1], 3, 3)
 
@@ -74,6 +82,9 @@ def quat_to_matrix(quats):
 def matrix_to_quat(matrices):
     """(..., 3, 3) -> (..., 4), with w >= 0."""
     if _is_torch(matrices):
+        import roma
+        import torch
+
         quats = roma.quat_xyzw_to_wxyz(roma.rotmat_to_unitquat(matrices))
         return torch.where(quats[..., :1] < 0, -quats, quats)
     matrices = np.asarray(matrices, dtype=np.float64)
@@ -91,6 +102,8 @@ def matrix_to_sixd(matrices):
 def sixd_to_matrix(sixd):
     """(..., 6) -> (..., 3, 3) by Gram-Schmidt; any 6 numbers with independent halves give a rotation."""
     if _is_torch(sixd):
+        import roma
+
         return roma.special_gramschmidt(sixd.reshape(*sixd.shape[:-1], 2, 3).transpose(-1, -2))
     sixd = np.asarray(sixd, dtype=np.float64)
     a, b = sixd[..., :3], sixd[..., 3:]
@@ -111,6 +124,8 @@ def sixd_to_quat(sixd):
 def axis_angle_to_quat(rotvecs):
     """(..., 3) rotation vectors (axis times angle in radians) -> (..., 4)."""
     if _is_torch(rotvecs):
+        import roma
+
         return roma.quat_xyzw_to_wxyz(roma.rotvec_to_unitquat(rotvecs))
     rotvecs = np.asarray(rotvecs, dtype=np.float64)
     return _wxyz(Rotation.from_rotvec(rotvecs.reshape(-1, 3)), rotvecs.shape[:-1])
@@ -119,6 +134,8 @@ def axis_angle_to_quat(rotvecs):
 def quat_to_axis_angle(quats):
     """(..., 4) -> (..., 3) rotation vectors."""
     if _is_torch(quats):
+        import roma
+
         return roma.unitquat_to_rotvec(roma.quat_wxyz_to_xyzw(quats))
     return _scipy(quats).as_rotvec().reshape(*np.shape(quats)[:-1], 3)
 
@@ -126,6 +143,8 @@ def quat_to_axis_angle(quats):
 def quat_multiply(a, b):
     """Hamilton product ``a * b`` (apply ``b`` first, then ``a``), (..., 4)."""
     if _is_torch(a):
+        import roma
+
         xyzw = roma.quat_product(roma.quat_wxyz_to_xyzw(a), roma.quat_wxyz_to_xyzw(b))
         return roma.quat_xyzw_to_wxyz(xyzw)
     a, b = np.broadcast_arrays(np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
@@ -141,6 +160,8 @@ def quat_inverse(quats):
 def canonical_quat(quats):
     """Flip quaternions to the hemisphere w >= 0 (q and -q are the same rotation)."""
     if _is_torch(quats):
+        import torch
+
         return torch.where(quats[..., :1] < 0, -quats, quats)
     return np.where(quats[..., :1] < 0, -quats, quats)
 
@@ -154,6 +175,9 @@ def quat_slerp(q0, q1, weight):
     evaluates every weight against every pair (an outer product), not pair by pair.
     """
     if _is_torch(q0):
+        import roma
+        import torch
+
         weight = torch.as_tensor(weight, dtype=q0.dtype, device=q0.device)
         start, end = roma.quat_wxyz_to_xyzw(q0), roma.quat_wxyz_to_xyzw(q1)
         relative = roma.unitquat_to_rotvec(roma.quat_product(roma.quat_conjugation(start), end))  # (..., 3)

@@ -65,11 +65,12 @@ def body(skeleton: Skeleton) -> Body:
     """The bones, their radii and the head of ``skeleton``'s mannequin."""
     extent = max(float(np.ptp(rest_positions(skeleton), axis=0).max()), 1e-9)
     head = head_joint(skeleton)
+    trajectory = _trajectory_root(skeleton)
     bones, radii = [], []
     for parent, end, offset in _bone_ends(skeleton):
         length = float(np.linalg.norm(offset))
-        if parent == head or length < 1e-4 * extent:
-            continue  # inside the head sphere, or no bone at all
+        if parent in (head, trajectory) or length < 1e-4 * extent:
+            continue  # inside the head sphere, a root on the floor under the hips, or no bone at all
         kind = part(skeleton.names[parent])
         if kind in _RADIUS:
             radius = _RADIUS[kind] * extent
@@ -79,6 +80,14 @@ def body(skeleton: Skeleton) -> Body:
         radii.append(min(radius, 0.5 * length) if kind == "finger" else radius)
     return Body(np.array(bones, dtype=np.int64).reshape(-1, 2), np.array(radii), head,
                 HEAD_RADIUS * extent, _head_offset(skeleton, head, extent))
+
+
+def _trajectory_root(skeleton: Skeleton) -> int:
+    """0 when the root is a trajectory node on the floor whose one child is the hips (Bandai's
+    ``joint_Root``, engines' ``Root``): no body part joins them. -1 otherwise."""
+    children = skeleton.children(0) if skeleton.num_joints else []
+    hips = len(children) == 1 and re.search(r"hips|pelvis", skeleton.names[children[0]], re.IGNORECASE)
+    return 0 if hips else -1
 
 
 def _bone_ends(skeleton: Skeleton) -> list[tuple[int, int, np.ndarray]]:
@@ -113,10 +122,57 @@ def end_site_positions(skeleton: Skeleton, global_rotations: np.ndarray, positio
     return positions + np.einsum("...jab,jb->...ja", global_rotations, local)
 
 
-def bone_points(bones: np.ndarray, positions: np.ndarray, end_points: np.ndarray) -> np.ndarray:
-    """Both ends of every bone, (..., B, 2, 3), from joint positions (..., J, 3) and End Site points."""
-    table = np.concatenate([positions, end_points], axis=-2)  # joints, then End Sites by joint index
-    joints = positions.shape[-2]
-    start = bones[:, 0]
-    end = np.where(bones[:, 1] >= 0, bones[:, 1], joints + (-1 - bones[:, 1]))
-    return np.stack([table[..., start, :], table[..., end, :]], axis=-2)
+def body_points(skeleton: Skeleton, parts: Body, rotations: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """The points a mannequin is drawn from beyond the joints: End Sites then the head's centre, (T, E, 3).
+
+    rotations: global (T, J, 3, 3); positions: (T, J, 3). Bone ends ``-1 - j`` index the End Site of
+    joint j; :func:`bone_indices` turns them into rows of ``concat(positions, body_points)``.
+    """
+    sites = end_site_positions(skeleton, rotations, positions)[:, sorted(skeleton.end_sites)]
+    if parts.head < 0:
+        return sites
+    head = positions[:, parts.head] + rotations[:, parts.head] @ parts.head_offset
+    return np.concatenate([sites, head[:, None]], axis=1)
+
+
+def bone_indices(skeleton: Skeleton, parts: Body) -> np.ndarray:
+    """(B, 2) rows of ``concat(joint positions, body_points)`` at each bone's two ends."""
+    site_row = {joint: skeleton.num_joints + i for i, joint in enumerate(sorted(skeleton.end_sites))}
+    ends = [int(end) if end >= 0 else site_row[-1 - int(end)] for end in parts.bones[:, 1]]
+    return np.stack([parts.bones[:, 0], np.array(ends, dtype=np.int64)], axis=1).reshape(-1, 2)
+
+
+def head_index(skeleton: Skeleton, parts: Body) -> int:
+    """Row of the head's centre in ``concat(joint positions, body_points)``, or -1."""
+    return skeleton.num_joints + len(skeleton.end_sites) if parts.head >= 0 else -1
+
+
+@dataclass(frozen=True)
+class BodyDrawing:
+    """What a renderer draws a mannequin from, frame by frame.
+
+    points: (T, J + E, 3) joint positions, then End Sites and the head's centre
+    bones:  (B, 2) rows of ``points`` at each bone's ends; radii: (B,); sides: (B,) -1, 0 or +1
+    head:   row of the head's centre in ``points``, or -1; head_radius: its radius
+    """
+
+    points: np.ndarray
+    bones: np.ndarray
+    radii: np.ndarray
+    sides: np.ndarray
+    head: int
+    head_radius: float
+
+
+def body_drawing(motion) -> BodyDrawing:
+    """The mannequin of ``motion`` in every frame (``motion``: a :class:`~ohgesture.motion.motion.Motion`)."""
+    from ohgesture.motion.kinematics import forward_kinematics
+    from ohgesture.render.scene import joint_side
+
+    skeleton = motion.skeleton
+    parts = body(skeleton)
+    rotations, positions = forward_kinematics(skeleton.parents, motion.rotations, motion.local_translations())
+    points = np.concatenate([positions, body_points(skeleton, parts, rotations, positions)], axis=1)
+    sides = np.array([joint_side(skeleton.names[joint]) for joint in parts.bones[:, 0]], dtype=np.int64)
+    return BodyDrawing(points, bone_indices(skeleton, parts), parts.radii, sides, head_index(skeleton, parts),
+                       parts.head_radius)
