@@ -6,7 +6,7 @@ Printed per run: mean acceleration and jerk of the generated and the true motion
 ratios; the speed-onset correlation of each with its own speech and with other speech (the BEAT takes'
 first seconds); mean joint speed. Each figure is the mean over ``--samples`` generation seeds.
 
-Run: .venv/bin/python benchmarks/heldout_zeggs.py --work /tmp/heldout --minutes 4 [KEY=VALUE ...]
+Run: .venv/bin/python benchmarks/heldout_zeggs.py --work /tmp/heldout [--steps 1000] [KEY=VALUE ...]
      (``--smooth HZ`` also scores the same samples after the rotation low-pass; ``--reuse`` skips
      preprocessing and training when the run folder exists; ``--figure F.png`` plots the speed and
      onset curves)
@@ -119,8 +119,8 @@ def main_script() -> None:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--work", type=Path, required=True)
     parser.add_argument("--config", default="ohgesture_tiny")
-    parser.add_argument("--minutes", type=float, default=4.0)
-    parser.add_argument("--steps", type=int, default=100000)
+    parser.add_argument("--minutes", type=float, default=30.0)
+    parser.add_argument("--steps", type=int, default=1000)
     parser.add_argument("--samples", type=int, default=3)
     parser.add_argument("--ddim", type=int, default=25)
     parser.add_argument("--smooth", type=float, action="append", default=[], help="cut-off (Hz) to try")
