@@ -23,13 +23,14 @@ def geometric_loss(prediction: Tensor, target: Tensor, frame_mask: Tensor | None
     frames are all valid in ``frame_mask`` (B, M) (every frame when None). Zero when both weights are 0.
     """
     total = prediction.new_zeros(())
-    valid = torch.ones(prediction.shape[:2], dtype=torch.bool, device=prediction.device) \
-        if frame_mask is None else frame_mask.bool()
+    if frame_mask is None:
+        frame_mask = torch.ones(prediction.shape[:2], dtype=torch.bool, device=prediction.device)
+    valid = frame_mask.bool()  # (B, M)
     for order, weight in ((1, velocity_weight), (2, acceleration_weight)):
         if weight == 0 or prediction.shape[1] <= order:
             continue
         error = torch.diff(prediction, n=order, dim=1) - torch.diff(target, n=order, dim=1)  # (B, M-n, J, C)
-        counted = valid[:, order:].clone()
+        counted = valid[:, order:].clone()  # a difference counts when all n + 1 of its frames do
         for shift in range(order):
             counted &= valid[:, shift:shift + valid.shape[1] - order]
         weights = counted.to(error.dtype)[:, :, None, None].expand_as(error)
