@@ -92,6 +92,8 @@ def test_audio_at_another_rate_gives_frames_for_its_duration(server):
     ('{"sample_rate": 16000, "colour": "red"}', "start message: colour: Extra inputs are not permitted"),
     ('{"sample_rate": 16000, "steps": 0}', "steps: Input should be greater than or equal to 1"),
     ('{"sample_rate": 16000, "mode": "psychic"}', "start message: mode 'psychic' is not one this model"),
+    ('{"sample_rate": 16000, "mode": "lookahead"}', "'lookahead' is not one this model streams in (exact)"),
+    ('{"sample_rate": 16000, "lookahead": 0.5}', "lookahead is for mode='lookahead'"),
     ('{"sample_rate": 16000, "emotion": "joy"}', "unknown beat label 'joy'; valid: neutral"),
 ])
 def test_a_malformed_start_message_is_refused(server, first, problem):
