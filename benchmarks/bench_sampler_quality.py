@@ -92,14 +92,14 @@ def train_tiny(cache: Path, out: Path, *overrides: str) -> GesturePipeline:
     return GesturePipeline.from_pretrained(out / "checkpoint")
 
 
-def fgd_encoder(cache: Path, out: Path) -> Path:
+def fgd_encoder(cache: Path, out: Path, steps: int) -> Path:
     if not (out / "config.json").exists():
         windows, _ = motion_windows(cache, "train", FGD_WINDOW, 4)
-        train_motion_encoder(windows, out, steps=600, batch_size=64, progress=False)
+        train_motion_encoder(windows, out, steps=steps, batch_size=64, progress=False)
     return out
 
 
-def synthetic_setup(folder: Path) -> tuple[GesturePipeline, Cache, Speech, Path]:
+def synthetic_setup(folder: Path, fgd_steps: int) -> tuple[GesturePipeline, Cache, Speech, Path]:
     corpus, cache_dir = folder / "corpus", folder / "cache"
     if not cache_dir.exists():
         write_corpus(corpus, takes=TAKES, seconds=SECONDS, seed=CORPUS_SEED)
@@ -110,10 +110,11 @@ def synthetic_setup(folder: Path) -> tuple[GesturePipeline, Cache, Speech, Path]
     names = [path.stem for path in sorted(corpus.glob("*.bvh"))]
     onsets = [synthesize_take(names.index(t["name"]), seconds=SECONDS, seed=CORPUS_SEED).stroke_onsets
               for t in takes]
-    return pipe, cache, Speech(batch, take, start, onsets, None), fgd_encoder(cache_dir, folder / "fgd")
+    encoder = fgd_encoder(cache_dir, folder / "fgd", fgd_steps)
+    return pipe, cache, Speech(batch, take, start, onsets, None), encoder
 
 
-def zeggs_setup(folder: Path) -> tuple[GesturePipeline, Cache, Speech, Path]:
+def zeggs_setup(folder: Path, fgd_steps: int) -> tuple[GesturePipeline, Cache, Speech, Path]:
     root, cache_dir = folder / "zeggs", folder / "cache"
     if not cache_dir.exists():
         root.mkdir(parents=True)
@@ -125,7 +126,8 @@ def zeggs_setup(folder: Path) -> tuple[GesturePipeline, Cache, Speech, Path]:
     pipe = train_tiny(cache_dir, folder / "run", "train.steps=400", "data.stride=40")
     batch, take, start, takes = clips(cache, ("train",), pipe.clip_frames, pipe.seed_frames)
     audio = [load_audio(t["audio"]) for t in takes]
-    return pipe, cache, Speech(batch, take, start, None, audio), fgd_encoder(cache_dir, folder / "fgd")
+    encoder = fgd_encoder(cache_dir, folder / "fgd", fgd_steps)
+    return pipe, cache, Speech(batch, take, start, None, audio), encoder
 
 
 def generate(pipe: GesturePipeline, speech: Speech, sampler: str, steps: int, seed: int) -> np.ndarray:
@@ -187,6 +189,7 @@ def main() -> None:
     parser.add_argument("--corpora", nargs="+", default=["synthetic", "zeggs"],
                         choices=["synthetic", "zeggs"])
     parser.add_argument("--workdir", type=Path, help="keep the trained models here between runs")
+    parser.add_argument("--fgd-steps", type=int, default=600, help="training steps of the FGD encoder")
     parser.add_argument("--threads", type=int, default=min(2, os.cpu_count() or 1), help="torch threads")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -197,7 +200,7 @@ def main() -> None:
         folder = args.workdir or Path(scratch)
         for corpus in args.corpora:
             setup = synthetic_setup if corpus == "synthetic" else zeggs_setup
-            pipe, _, speech, encoder_dir = setup(folder / corpus)
+            pipe, _, speech, encoder_dir = setup(folder / corpus, args.fgd_steps)
             encoder = load_motion_encoder(encoder_dir)
             reference, _ = measure(pipe, speech, encoder, "ddim", 50, seeds)
             noise_floor, _ = measure(pipe, speech, encoder, "ddim", 50, [s + 100 for s in seeds])

@@ -66,7 +66,7 @@ class Request:
     seed_features: np.ndarray | None  # (T', J, C) normalised: the seed pose, whose last frames lead in
     reference: np.ndarray | None  # (T, J, C) normalised, the motion to edit
     edit_mask: np.ndarray | None  # (J,) bool, True for the joints to regenerate
-    reference_motion: Motion | None
+    reference_motion: Motion | None  # at the model's fps
 
 
 class GesturePipeline:
@@ -279,6 +279,7 @@ class GesturePipeline:
                 name = "the reference" if isinstance(reference, Motion) else str(reference)
                 raise OhgestureError(f"{name}: the reference lasts {reference_motion.duration:.2f} s, "
                                      f"less than the {frames / self.fps:.2f} s of speech")
+            reference_motion = resample(reference_motion, self.fps)  # once, not for every chunk
             reference_features = _fit_frames(self.motion_features(reference_motion), frames)
             mask = np.zeros(self.skeleton.num_joints, dtype=bool)
             mask[resolve_joints(self.skeleton, edit_joints)] = True
@@ -422,9 +423,7 @@ class GesturePipeline:
         """A finished chunk on the full skeleton: other joints at rest, or following the reference."""
         reference = None
         if request.reference_motion is not None:
-            reference = resample(request.reference_motion, self.fps).slice(
-                first_frame, first_frame + motion.num_frames
-            )
+            reference = request.reference_motion.slice(first_frame, first_frame + motion.num_frames)
             reference = _fit_motion(reference, motion.num_frames)
         return expand_motion(motion, self.full_skeleton, reference)
 
