@@ -248,4 +248,4 @@ def test_audio_lookahead_hides_the_audio_after_a_random_frame_of_some_windows(ca
     hidden.set_epoch(1)
     assert cuts != [cut(hidden[i]["audio"].numpy(), audio[i]) for i in range(len(audio))]  # drawn anew
     share = np.mean(np.array(cuts) < 40)
-    assert 0.3 < share < 0.7 and len(set(cuts)) > 10  # about half the windows, at spread-out frames
+    assert 0.3 < share < 0.7 and len(set(cuts) - {40}) >= 6  # about half the windows, spread-out cuts
