@@ -160,6 +160,7 @@ def test_two_process_ddp_matches_one_process_with_the_same_global_batch(cache, t
     single.fit()
     for name, value in single.model.state_dict().items():
         assert torch.equal(rank0[name], rank1[name]), name
-        # 1e-4: Adam divides by the root of the squared gradient, so a near-zero gradient summed in
-        # another order (one process vs two) moves its weight by up to ~lr x warmup; EMoG showed 1.6e-5
+        # 1e-4: an attention key bias has a gradient of zero in exact arithmetic (softmax ignores a
+        # shift), so only rounding noise, which depends on the summation order (one process or two);
+        # Adam scales it up to a step of ~lr. EMoG's joint-aware key bias (index 38 of 96) moved 1.6e-5.
         torch.testing.assert_close(rank0[name], value, atol=1e-4, rtol=1e-4)
