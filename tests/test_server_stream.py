@@ -167,3 +167,12 @@ def test_a_client_that_disconnects_mid_stream_frees_its_place(server):
     assert replies == ["ready", "ready"]
     assert_a_new_stream_works(server)
     assert "Traceback" not in server.output()
+
+
+def test_a_stream_longer_than_the_audio_limit_is_refused(server):
+    # The shared server accepts 0.5 minutes; 31 s of silence in one-second messages goes over it.
+    second = serving.pcm16(np.zeros(16000, np.float32))
+    error, code = refused(server, json.dumps({**START, "steps": 1}), *[second] * 31)
+    assert error["message"] == "the stream's audio is longer than the 0.5 minutes this server accepts"
+    assert code == 4413
+    assert_a_new_stream_works(server)

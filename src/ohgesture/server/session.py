@@ -31,6 +31,7 @@ from ohgesture.server.protocol import (
     CLOSE_INTERNAL,
     CLOSE_NORMAL,
     CLOSE_SHUTDOWN,
+    CLOSE_TOO_LONG,
     CLOSE_UNAUTHORISED,
     StartMessage,
     StreamError,
@@ -129,7 +130,8 @@ async def _run(websocket: WebSocket, pipe: GesturePipeline, info: dict, settings
     stream = await _unless_stopped(stop, _off_loop(executor, partial(_open_stream, pipe, start)))
     await websocket.send_text(dumps(ready_message(info, start)))
     queue: asyncio.Queue[np.ndarray | None] = asyncio.Queue()
-    receiver = asyncio.create_task(_receive_audio(websocket, queue, settings.idle_timeout))
+    receiver = asyncio.create_task(_receive_audio(websocket, queue, settings.idle_timeout,
+                                                  settings.max_audio_seconds, start.sample_rate))
     generator = asyncio.create_task(_generate(websocket, stream, queue, executor, start.sample_rate))
     try:
         await _unless_stopped(stop, _first_failure_or(generator, receiver))
@@ -190,12 +192,22 @@ async def _receive(websocket: WebSocket, idle_timeout: float) -> dict:
     return message
 
 
-async def _receive_audio(websocket: WebSocket, queue: asyncio.Queue, idle_timeout: float) -> None:
-    """Queue the client's audio until its end message."""
+async def _receive_audio(websocket: WebSocket, queue: asyncio.Queue, idle_timeout: float,
+                         max_seconds: float, sample_rate: int) -> None:
+    """Queue the client's audio until its end message. More than ``max_seconds`` of audio in all (the
+    uploads' limit) ends the stream, so a client sending faster than the model works cannot make the
+    queue grow without bound."""
+    limit = round(max_seconds * sample_rate)
+    received = 0
     while True:
         message = await _receive(websocket, idle_timeout)
         if message.get("bytes") is not None:
-            queue.put_nowait(pcm16(message["bytes"]))
+            samples = pcm16(message["bytes"])
+            received += len(samples)
+            if received > limit:
+                raise StreamError(CLOSE_TOO_LONG, f"the stream's audio is longer than the "
+                                                  f"{max_seconds / 60:g} minutes this server accepts")
+            queue.put_nowait(samples)
         elif is_end(message.get("text") or ""):
             queue.put_nowait(END)
             return
