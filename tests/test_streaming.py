@@ -178,6 +178,7 @@ def handed_out_by(stream: GestureStream, pcm: np.ndarray, upto: int, piece: int 
 @pytest.mark.parametrize("mode", ["exact", "lookahead"])
 def test_frames_handed_out_do_not_depend_on_audio_not_yet_pushed(ahead, speech, mode):
     upto = 8 * SAMPLE_RATE
+    speech = speech[: upto + 12000]
     other = speech.copy()
     other[upto:] = np.random.default_rng(3).uniform(-0.5, 0.5, len(speech) - upto)
     streams = [GestureStream(ahead, mode=mode, **CONTROLS) for _ in range(2)]
