@@ -5,8 +5,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import numpy as np
-
 from ohgesture.atomic import atomic_path
 from ohgesture.cli.options import COUNT, FINITE, FRACTION, NATURAL, POSITIVE
 from ohgesture.cli.outputs import claim_outputs, progress_bar
@@ -53,7 +51,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ohgesture.export.formats import check_output, write_motion
+    from ohgesture.export.formats import check_output, npz_bytes, write_motion
     from ohgesture.export.retarget import load_rig, retarget
 
     check_output(args.out)
@@ -72,10 +70,8 @@ def run(args: argparse.Namespace) -> int:
         motion = retarget(motion, rig)
     write_motion(motion, args.out)
     if args.npz is not None:
-        with atomic_path(args.npz) as temporary, open(temporary, "wb") as file:
-            np.savez(file, rotations=motion.rotations.astype(np.float32), root=motion.root_positions,
-                     positions=motion.global_positions().astype(np.float32), fps=motion.fps,
-                     joints=np.array(motion.skeleton.names))
+        with atomic_path(args.npz) as temporary:
+            temporary.write_bytes(npz_bytes(motion))
     if args.video is not None:
         from ohgesture.render.video import render_video
 

@@ -6,8 +6,11 @@ unsupported one is refused at once with the list of formats.
 
 from __future__ import annotations
 
+import io
 import os
 from pathlib import Path
+
+import numpy as np
 
 from ohgesture.errors import InputFileError
 from ohgesture.motion.motion import Motion
@@ -23,6 +26,16 @@ def check_output(path: str | os.PathLike, formats: dict[str, str] = OUTPUT_FORMA
         listed = ", ".join(f"{suffix} ({name})" for suffix, name in formats.items())
         raise InputFileError(path, f"cannot write {path.suffix or 'a file without a suffix'}: use {listed}")
     return path
+
+
+def npz_bytes(motion: Motion) -> bytes:
+    """The arrays ``generate --npz`` and the server's ``format=npz`` give: rotations, root, joint
+    positions, fps and joint names."""
+    buffer = io.BytesIO()
+    np.savez(buffer, rotations=motion.rotations.astype(np.float32), root=motion.root_positions,
+             positions=motion.global_positions().astype(np.float32), fps=motion.fps,
+             joints=np.array(motion.skeleton.names))
+    return buffer.getvalue()
 
 
 def read_motion(path: str | os.PathLike) -> Motion:

@@ -9,7 +9,7 @@ import librosa
 import numpy as np
 from scipy.signal import argrelextrema
 
-from ohgesture.metrics.errors import MetricError, finite_array
+from ohgesture.metrics.errors import MetricError, finite_array, select_joints
 
 SIGMA = 0.3
 """Width (seconds) of the Gaussian that scores the distance between an audio and a motion beat."""
@@ -88,16 +88,7 @@ def joint_speeds(positions, fps: float) -> np.ndarray:
 def mean_speed(positions, fps: float, joints: Sequence[int] | None = None) -> np.ndarray:
     """Mean speed over ``joints`` (all joints when None), (T,)."""
     speeds = joint_speeds(positions, fps)
-    return speeds[:, _joints(joints, speeds.shape[1])].mean(axis=1)
-
-
-def _joints(joints: Sequence[int] | None, count: int) -> list[int]:
-    if joints is None:
-        return list(range(count))
-    chosen = [int(j) for j in joints]
-    if not chosen or any(not -count <= j < count for j in chosen):
-        raise MetricError(f"joint indices {chosen} do not select from {count} joints")
-    return chosen
+    return speeds[:, select_joints(joints, speeds.shape[1])].mean(axis=1)
 
 
 def motion_beats(positions, fps: float, joints: Sequence[int] | None = None, order: int = 2) -> np.ndarray:
@@ -159,7 +150,7 @@ def beat_align_beat2(audio_beats, positions, fps: float, joints: Sequence[int] |
     here each minimum is tested at its own frame.
     """
     speeds = joint_speeds(positions, fps)
-    speeds = speeds[:, _joints(joints, speeds.shape[1])]  # (T, K)
+    speeds = speeds[:, select_joints(joints, speeds.shape[1])]  # (T, K)
     scale = _speed_scale(speed_scale, speeds, joints)
     normalised = speeds / scale
     start = round(margin * fps)
@@ -183,7 +174,7 @@ def _speed_scale(speed_scale, speeds: np.ndarray, joints: Sequence[int] | None) 
     else:
         scale = finite_array("speed scale", speed_scale, ndim=1)
         if joints is not None and len(scale) != speeds.shape[1]:
-            scale = scale[_joints(joints, len(scale))]
+            scale = scale[select_joints(joints, len(scale))]
         if len(scale) != speeds.shape[1]:
             raise MetricError(f"the speed scale has {len(scale)} entries for {speeds.shape[1]} joints")
     return np.where(scale > 0, scale, 1.0)

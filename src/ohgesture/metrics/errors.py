@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from ohgesture.errors import OhgestureError
@@ -29,3 +31,13 @@ def same_shape(first_name: str, first: np.ndarray, second_name: str, second: np.
     """A :class:`MetricError` when two arrays compared element by element differ in shape."""
     if first.shape != second.shape:
         raise MetricError(f"{first_name} {first.shape} and {second_name} {second.shape} differ in shape")
+
+
+def select_joints(joints: Sequence[int] | None, count: int) -> list[int]:
+    """The joint indices a metric averages over: all ``count`` joints for None, else ``joints`` checked."""
+    if joints is None:
+        return list(range(count))
+    chosen = [int(j) for j in joints]
+    if not chosen or any(not -count <= j < count for j in chosen):
+        raise MetricError(f"joint indices {chosen} do not select from {count} joints")
+    return chosen

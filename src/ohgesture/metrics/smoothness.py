@@ -10,7 +10,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ohgesture.metrics.errors import MetricError, finite_array
+from ohgesture.metrics.errors import MetricError, finite_array, select_joints
 
 
 def joint_derivative(positions, fps: float, order: int) -> np.ndarray:
@@ -47,12 +47,12 @@ def jerk_per_joint(positions, fps: float) -> np.ndarray:
 def mean_acceleration(positions, fps: float, joints: Sequence[int] | None = None) -> float:
     """Mean acceleration over frames and ``joints`` (all when None), units / s^2: GENEA's overall value
     (the mean over joints of the per-joint means)."""
-    return float(acceleration_per_joint(positions, fps)[_joints(joints, np.shape(positions))].mean())
+    return float(acceleration_per_joint(positions, fps)[select_joints(joints, np.shape(positions)[1])].mean())
 
 
 def mean_jerk(positions, fps: float, joints: Sequence[int] | None = None) -> float:
     """Mean jerk over frames and ``joints`` (all when None), units / s^3."""
-    return float(jerk_per_joint(positions, fps)[_joints(joints, np.shape(positions))].mean())
+    return float(jerk_per_joint(positions, fps)[select_joints(joints, np.shape(positions)[1])].mean())
 
 
 def smoothness_ratio(generated: float, reference: float) -> float:
@@ -60,16 +60,6 @@ def smoothness_ratio(generated: float, reference: float) -> float:
     if not reference > 0:
         raise MetricError(f"the reference value {reference} must be positive to compare against")
     return float(generated) / float(reference)
-
-
-def _joints(joints: Sequence[int] | None, shape: tuple[int, ...]) -> list[int]:
-    count = shape[1]
-    if joints is None:
-        return list(range(count))
-    chosen = [int(j) for j in joints]
-    if not chosen or any(not -count <= j < count for j in chosen):
-        raise MetricError(f"joint indices {chosen} do not select from {count} joints")
-    return chosen
 
 
 def smoothness_scores(generated: Sequence, real: Sequence, fps: float) -> dict[str, float]:

@@ -3,11 +3,9 @@ generate`` writes for the same inputs and seed (BVH and GLB byte for byte; NPZ t
 
 from __future__ import annotations
 
-import io
 import json
 
-import numpy as np
-
+from ohgesture.export.formats import npz_bytes
 from ohgesture.motion.bvh import bvh_text
 from ohgesture.motion.motion import Motion
 
@@ -32,15 +30,6 @@ def motion_json(motion: Motion) -> dict:
     motion = motion.in_file_order()
     return {"fps": motion.fps, "frames": motion.num_frames, "joints": motion.skeleton.names,
             **frames_payload(motion)}
-
-
-def npz_bytes(motion: Motion) -> bytes:
-    """The arrays of ``ohgesture generate --npz``: rotations, root, joint positions, fps, joint names."""
-    buffer = io.BytesIO()
-    np.savez(buffer, rotations=motion.rotations.astype(np.float32), root=motion.root_positions,
-             positions=motion.global_positions().astype(np.float32), fps=motion.fps,
-             joints=np.array(motion.skeleton.names))
-    return buffer.getvalue()
 
 
 def glb_bytes(motion: Motion) -> bytes:
