@@ -313,11 +313,12 @@ def test_seams_between_clips_are_as_smooth_as_the_clips(name, request, corpus):
     assert at_seams <= 1.1 * within, f"{at_seams:.0f} cm/s^2 at the seams, {within:.0f} inside the clips"
 
 
-@pytest.mark.xfail(strict=False, reason="issue 14 item 6, open: measured in CI 2026-12-15, the tiny eps "
-                   "EMoG's DDIM-25 motion moves at 2.6x the data's speed (62.7 vs 24.5), over the 2x asked")
 def test_eps_generation_with_the_default_sampler_keeps_the_data_speed(emog_eps, cache):
     """``generate``'s defaults (DDIM 25) on an eps checkpoint: the x0 estimates are dynamically
-    thresholded, so the motion does not explode: mean joint speed within 2x of the training data's."""
+    thresholded at the posterior mean's scale of each step (``diffusion.threshold``), so the motion
+    neither explodes (10x the data's speed unthresholded) nor jitters with the white noise that the
+    estimates at t 500-750 are mostly made of (2.6x with Imagen's fixed bound): mean joint speed within
+    2x of the training data's."""
     pipe = emog_eps.pipeline()
     assert pipe.threshold is not None
     speeds = []

@@ -8,6 +8,7 @@ import torch
 
 from ohgesture.conditioning import Conditioning
 from ohgesture.diffusion import make_schedule
+from ohgesture.diffusion.process import eps_to_x0, q_sample
 from ohgesture.diffusion.threshold import DynamicThreshold, data_percentile
 from ohgesture.models.emog import EMoGConfig
 from ohgesture.models.registry import build_model
@@ -30,6 +31,29 @@ def test_an_exploded_estimate_is_clipped_at_its_percentile_and_scaled_back_to_th
         np.testing.assert_allclose(result, np.clip(sample, -s, s) * 3.0 / s, rtol=1e-5, atol=1e-6)
     assert np.abs(out[2]).max() == pytest.approx(3.0, rel=1e-5)  # 50x the data -> back inside the bound
     assert np.corrcoef(out[1].ravel(), x0[1].numpy().ravel())[0, 1] > 0.98  # the shape is kept
+
+
+def test_with_the_noise_level_the_exact_posterior_mean_passes_and_white_errors_shrink_to_its_scale():
+    """Gaussian data of unit variance, whose posterior mean is known: E[x0 | x_t] = sqrt(abar) x_t.
+    Given each step's alpha_bar, that mean is left (almost) alone at every noise level, while an eps
+    estimate off by white noise of 0.05 (x0 off by 0.05 sqrt((1 - abar) / abar)) is scaled back to the
+    mean's own size, sqrt(abar) times the data's, where Imagen's fixed bound leaves it at the data's."""
+    generator = torch.Generator().manual_seed(0)
+    schedule = make_schedule("linear", 1000)
+    x0 = torch.randn(5, 34, 12, 6, generator=generator)
+    noise = torch.randn(x0.shape, generator=generator)
+    t = torch.tensor([0, 250, 500, 750, 999])
+    abar = schedule.alphas_cumprod[t].float()
+    x_t = q_sample(schedule, x0, t, noise)
+    threshold = DynamicThreshold(0.995, data_percentile(x0))
+    posterior_mean = abar.sqrt().view(-1, 1, 1, 1) * x_t
+    kept = threshold(posterior_mean, abar)
+    relative = (kept - posterior_mean).flatten(1).norm(dim=1) / posterior_mean.flatten(1).norm(dim=1)
+    assert relative.max() < 0.1, relative  # a sample's own percentile strays a few % from the data's
+    wrong = eps_to_x0(schedule, x_t, t, noise + 0.05 * torch.randn(x0.shape, generator=generator))
+    rms = lambda values: values.flatten(1).pow(2).mean(1).sqrt()  # noqa: E731
+    np.testing.assert_allclose(rms(threshold(wrong, abar))[2:], abar[2:].sqrt(), rtol=0.1)
+    assert (rms(threshold(wrong))[3:] > 0.8).all()
 
 
 def test_the_data_percentile_is_the_bound_of_data():

@@ -79,10 +79,12 @@ def thresholded(model_fn: ModelFn, prediction: str, schedule: Schedule,
                 threshold: DynamicThreshold) -> tuple[ModelFn, str]:
     """``model_fn`` whose x0 estimate is dynamically thresholded, and the prediction type it now has:
     x0 for an x0 model, eps for the others (the thresholded x0 turned back into the noise it implies).
-    ``schedule`` is the training schedule, which the model's timesteps index."""
+    ``schedule`` is the training schedule, which the model's timesteps index; the threshold gets each
+    step's alpha_bar, to bound the estimate at the posterior mean's scale there."""
 
     def model_x0(x_t: Tensor, t: Tensor) -> Tensor:
-        return threshold(predict_x0(prediction, model_fn(x_t, t), x_t, t, schedule))
+        x0_hat = predict_x0(prediction, model_fn(x_t, t), x_t, t, schedule)
+        return threshold(x0_hat, schedule.alphas_cumprod[t])
 
     if prediction == "x0":
         return model_x0, "x0"
