@@ -16,6 +16,9 @@ covariance the same to first order in the SNR, so exact where the bound matters,
 fixed bound cannot tell an estimate from an error scaled back to the data's size: at t 500-750 of 1000
 a tiny eps model's estimate is mostly white noise of about the data's amplitude, and DDIM, being
 deterministic, keeps it to the end (tests/test_learning.py; docs/models.md has the measurements).
+At moderate noise the posterior mean of data far from Gaussian can be larger than sqrt(abar) times the
+data's (the Gaussian's is the smallest: its linear estimate errs most), so there a right estimate may be
+scaled down a little; the pipeline thresholds only eps and v models, whose estimates need it.
 """
 
 from __future__ import annotations
@@ -49,6 +52,7 @@ class DynamicThreshold:
         s = torch.maximum(level, bound)
         per_sample = lambda values: values.to(x0.dtype).view(-1, *[1] * (x0.ndim - 1))  # noqa: E731
         return x0.clamp(-per_sample(s), per_sample(s)) * per_sample(bound / s)
+
 
 def posterior_scale(alphas_cumprod: Tensor) -> Tensor:
     """sqrt(abar): the scale of E[x0 | x_t] = sqrt(abar) x_t for unit-variance Gaussian data, relative to
