@@ -446,6 +446,27 @@ def test_resume_from_a_truncated_trainer_state_is_one_line(capsys, tmp_path, run
     assert snapshot(run) == before
 
 
+def as_speech_features_of_cache_version_1(config: dict) -> None:
+    config["audio_features"] = ["acoustic", "speech"]
+    config["cache_version"] = 1
+
+
+def test_speech_features_of_an_older_cache_version_are_refused(capsys, tmp_path, checkpoint, cache, speech):
+    """Version 2 changed the Whisper windows (10 s, not padded to 30 s): a model trained on version 1's
+    speech features, or training on such a cache, would silently see other features than it learnt."""
+    broken = broken_copy(checkpoint, tmp_path, edit_config(as_speech_features_of_cache_version_1))
+    refused(capsys, ["generate", "--checkpoint", broken, "--audio", speech, "--out", tmp_path / "o.bvh"],
+            broken, "cache version 1")
+    old = tmp_path / "old_cache"
+    shutil.copytree(cache, old)
+    index = json.loads((old / "index.json").read_text())
+    index["version"], index["features"]["speech"] = 1, [384]
+    (old / "index.json").write_text(json.dumps(index))
+    refused(capsys, ["train", "--config", CONFIG, "--data", old, "--out", tmp_path / "run", *TINY,
+                     "data.audio_features=[acoustic,speech]"], old, "run preprocess again")
+    assert not (tmp_path / "run").exists()
+
+
 @pytest.mark.parametrize("command", ["train", "preprocess", "evaluate", "transcribe", "synthesize"])
 def test_an_output_under_a_file_is_refused_before_any_work(capsys, tmp_path, checkpoint, cache, corpus,
                                                            speech, command):

@@ -134,7 +134,7 @@ def test_very_short_audio_still_gives_its_frames(tiny_models):
 
 def test_long_audio_is_each_window_alone_outside_the_overlaps(tiny_models):
     encoder = make_speech_encoder("wav2vec2", tiny_models["wav2vec2"])
-    encoder.window_s, encoder.overlap_s = 3.0, 1.0  # Whisper's 30 s / 10 s layout, ten times smaller
+    encoder.window_s, encoder.overlap_s = 3.0, 1.0  # the 10 s / 2 s layout, smaller
     audio = speechlike(7.0)
     stitched = encoder.encode(audio)
     assert stitched.shape == (350, HIDDEN)
@@ -233,17 +233,17 @@ def test_whisper_encodes_speech_at_50_hz(whisper, data_dir):
 
 def test_whisper_long_audio_has_no_seams(whisper, data_dir):
     speech = load_audio(data_dir / "zeggs" / "067_Speech_2_x_1_0.wav")
-    audio = np.resize(speech, 70 * SR)  # 70 s: three 30 s windows
+    audio = np.resize(speech, 26 * SR)  # 26 s: three 10 s windows, every 8 s
     stitched = whisper.encode(audio)
-    assert stitched.shape == (3500, 384)
-    alone = [whisper.encode(audio[start * 320 : (start + 1500) * 320]) for start in (0, 1000, 2000)]
-    np.testing.assert_allclose(stitched[:1000], alone[0][:1000], atol=1e-5)
-    np.testing.assert_allclose(stitched[1500:2000], alone[1][500:1000], atol=1e-5)
-    np.testing.assert_allclose(stitched[2500:], alone[2][500:], atol=1e-5)
-    steps = np.linalg.norm(np.diff(stitched, axis=0), axis=1)  # (3499,)
-    in_overlaps = np.r_[steps[999:1500], steps[1999:2500]]
-    elsewhere = np.r_[steps[:999], steps[1500:1999], steps[2500:]]
+    assert stitched.shape == (1300, 384)
+    alone = [whisper.encode(audio[start * 320 : (start + 500) * 320]) for start in (0, 400, 800)]
+    np.testing.assert_allclose(stitched[:400], alone[0][:400], atol=1e-5)
+    np.testing.assert_allclose(stitched[500:800], alone[1][100:400], atol=1e-5)
+    np.testing.assert_allclose(stitched[900:], alone[2][100:], atol=1e-5)
+    steps = np.linalg.norm(np.diff(stitched, axis=0), axis=1)  # (1299,)
+    in_overlaps = np.r_[steps[399:500], steps[799:900]]
+    elsewhere = np.r_[steps[:399], steps[500:799], steps[900:]]
     assert in_overlaps.max() <= elsewhere.max()
     # A plain cut at the middle of each overlap would jump by the gap between the two windows' views.
-    cut_jump = np.linalg.norm(alone[0][1249] - alone[1][250])
+    cut_jump = np.linalg.norm(alone[0][449] - alone[1][50])
     assert cut_jump > np.median(elsewhere)

@@ -32,6 +32,7 @@ import torch
 
 from ohgesture.checkpoint import CheckpointError, load_checkpoint
 from ohgesture.conditioning import Conditioning
+from ohgesture.data.compatibility import stale_speech_features
 from ohgesture.data.normalize import denormalize, normalize
 from ohgesture.diffusion import Known, make_schedule
 from ohgesture.diffusion.threshold import DynamicThreshold
@@ -103,6 +104,9 @@ class GesturePipeline:
                 f"clips of {self.clip_frames} frames are too short for "
                 f"{self.overlap} overlapping and {self.seed_frames} seed frames",
             )
+        stale = stale_speech_features(record.get("cache_version"), record["audio_features"])
+        if stale:
+            raise CheckpointError(self.directory, f"{stale}: train it again on a new cache")
         self.threshold = x0_threshold(self.model.prediction, record.get("x0_bound"))
         self._speech_encoder = None
         # the share of training windows whose audio was hidden after a random point (0: none)

@@ -34,6 +34,7 @@ from ohgesture.atomic import atomic_write_text
 from ohgesture.checkpoint import TRAINER_STATE, CheckpointError, load_checkpoint, save_checkpoint
 from ohgesture.conditioning import Conditioning
 from ohgesture.config import to_dict
+from ohgesture.data.compatibility import stale_speech_features
 from ohgesture.data.windows import Cache, WindowDataset, WindowSettings
 from ohgesture.diffusion import Schedule, make_schedule
 from ohgesture.diffusion.threshold import data_percentile
@@ -152,6 +153,9 @@ def model_dims(cache: Cache, config: TrainConfig) -> dict[str, int]:
     if not audio:
         raise TrainingError(f"{cache.folder}: the cache has none of the audio features "
                             f"{', '.join(config.data.audio_features)}")
+    stale = stale_speech_features(cache.index.get("version"), audio)
+    if stale:
+        raise TrainingError(f"{cache.folder}: {stale}; run preprocess again")
     joints, channels = features["motion"]
     return {"num_joints": joints, "channels": channels, "audio_dim": sum(features[n][0] for n in audio),
             "text_dim": features["text"][0] if config.data.text and "text" in features else 0,
@@ -175,6 +179,7 @@ def run_config(config: TrainConfig, cache: Cache) -> dict[str, Any]:
         "audio_features": [n for n in config.data.audio_features if n in features],
         "text": bool(config.data.text and "text" in features),
         "preprocess": cache.index["settings"],
+        "cache_version": cache.index.get("version"),
         "acoustic_settings": cache.index.get("acoustic_settings"),
         "clip_frames": config.data.clip_frames,
         "seed_frames": config.seed_frames,

@@ -13,6 +13,11 @@ from typing import Any
 
 from ohgesture.motion import read_bvh
 
+CACHE_VERSION = 2
+"""Bumped when a feature's definition changes. 2: Whisper windows padded to 10 s, not 30 s."""
+SPEECH_FEATURES_SINCE = 2
+"""The oldest cache version whose speech-encoder features this code still computes."""
+
 IGNORED = frozenset({"mirror"})
 """Settings that change which takes a cache holds, not what its features mean."""
 
@@ -45,7 +50,18 @@ def checkpoint_cache_changes(record: Mapping[str, Any], index: Mapping[str, Any]
     acoustic = record.get("acoustic_settings"), index.get("acoustic_settings")
     if "acoustic" in record["audio_features"] and acoustic[0] != acoustic[1]:
         changes.append("acoustic_settings differ")
+    if (record.get("cache_version") or 1) != (index.get("version") or 1):
+        changes.append(f"cache version {record.get('cache_version') or 1} -> {index.get('version') or 1}")
     missing = [name for name in record["audio_features"] if name not in index["features"]]
     if missing:
         changes.append(f"the cache has no {', '.join(missing)} features")
     return changes
+
+
+def stale_speech_features(version: int | None, audio_features) -> str | None:
+    """Why speech features of cache ``version`` (None: from before versions were recorded, 1) differ
+    from what this code computes for a model using ``audio_features``; None when they do not."""
+    if (version or 1) >= SPEECH_FEATURES_SINCE or all(name == "acoustic" for name in audio_features):
+        return None
+    return (f"its speech features are of cache version {version or 1}, and this ohgesture computes "
+            f"version {CACHE_VERSION} (Whisper windows of 10 s, no longer padded to 30 s)")

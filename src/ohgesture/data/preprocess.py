@@ -33,7 +33,7 @@ from safetensors import safe_open
 
 from ohgesture.atomic import atomic_save_arrays, atomic_write_text
 from ohgesture.checkpoint import rest_pose
-from ohgesture.data.compatibility import setting_changes
+from ohgesture.data.compatibility import CACHE_VERSION, setting_changes
 from ohgesture.data.datasets import Corpus, Take, discover, load_motion
 from ohgesture.data.normalize import compute_statistics, save_statistics
 from ohgesture.errors import InputFileError, OhgestureError
@@ -50,7 +50,6 @@ from ohgesture.motion.mirror import mirror_pairs
 
 INDEX = "index.json"
 TAKES = "takes"
-CACHE_VERSION = 1
 DEFAULT_FPS = {"beat": 15.0, "zeggs": 20.0, "beat2": 15.0, "bandai": 15.0, "folder": 20.0}
 MIRROR_SUFFIX = "~mirror"
 MAX_LENGTH_MISMATCH_S = 3.0

@@ -9,12 +9,12 @@ call on the whole file condition the model on identical features.
 - :class:`AcousticStream`: the acoustic features of windows of 2 s, each analysed with 2 s of audio
   before it and 0.5 s after, the windows :func:`~ohgesture.features.audio.acoustic_features` uses
   (so training caches hold the rows a stream computes); a window is final half a second after it.
-- :class:`SpeechStream`: a speech encoder's outputs over windows of ``window_s`` seconds every
-  ``window_s - overlap_s``, linearly cross-faded over each overlap (as
-  :meth:`~ohgesture.features.speech_encoder.SpeechEncoder.encode` does with 30 s windows), then
-  interpolated to the motion frames. Training caches are made with the same windows
-  (:func:`speech_features`): the encoder's outputs carry its absolute positions, so other windows
-  would give other features (cosine 0.67 on average between these and 30 s windows, on BEAT speech).
+- :class:`SpeechStream`: a speech encoder's outputs over windows of ``window_s`` seconds (10) every
+  ``window_s - overlap_s`` (8), linearly cross-faded over each overlap (the grid of
+  :meth:`~ohgesture.features.speech_encoder.SpeechEncoder.encode`), then interpolated to the motion
+  frames. Training caches are made with the same windows (:func:`speech_features`): the encoder's
+  outputs carry its absolute positions, so other windows would give other features (cosine 0.67 on
+  average between 10 s and 30 s windows, on BEAT speech).
 
 Rows become final when no later audio can change them; :meth:`FeatureStream.provisional` gives the
 rows past them as if the audio ended at a given sample (the look-ahead streaming mode uses it).
@@ -37,9 +37,6 @@ from ohgesture.features.audio import (
     window_stretch,
 )
 from ohgesture.features.speech_encoder import SpeechEncoder, crossfade_weights
-
-SPEECH_WINDOW_S = 10.0
-SPEECH_OVERLAP_S = 2.0
 
 
 class SampleBuffer:
@@ -203,9 +200,9 @@ class SpeechStream(WindowedStream):
     linear interpolation of the encoder frames at ``k / fps`` (as ``interpolate_frames``).
     """
 
-    def __init__(self, encoder: SpeechEncoder, fps: float, window_s: float = SPEECH_WINDOW_S,
-                 overlap_s: float = SPEECH_OVERLAP_S) -> None:
+    def __init__(self, encoder: SpeechEncoder, fps: float) -> None:
         self.encoder = encoder
+        window_s, overlap_s = encoder.window_s, encoder.overlap_s
         self.dim = encoder.dim
         self.hop = encoder.hop_samples
         self.window = round(window_s * encoder.rate_hz)

@@ -7,10 +7,12 @@ Two kinds behind one interface, :class:`SpeechEncoder`:
 - ``wav2vec2`` / ``wavlm`` / ``hubert``: a ``transformers`` model from a local directory (OHGesture and
   DiffuseStyleGesture use WavLM-Large, last layer, 1024-d at 50 Hz); any hidden layer.
 
-Audio longer than one window (30 s) is encoded in windows overlapping by 10 s and cross-faded over
+Audio longer than one window (10 s) is encoded in windows overlapping by 2 s and cross-faded over
 each overlap. A plain cut would leave a seam: the same instant encoded in two windows differs a lot
 (Whisper's outputs carry its absolute position embedding; cosine similarity about 0.6 on speech), and
-the linear cross-fade spreads that difference over the 500 frames of the overlap.
+the linear cross-fade spreads that difference over the 100 frames of the overlap. The windows are
+short so that a live stream has its features a few seconds after the speech, and equal offline and
+live (:mod:`ohgesture.features.incremental` computes them on the same grid).
 """
 
 from __future__ import annotations
@@ -26,7 +28,8 @@ from ohgesture.errors import ConfigError, InputFileError
 from ohgesture.features.audio import SAMPLE_RATE, interpolate_frames, motion_frame_count
 from ohgesture.features.cache import FeatureCache, directory_fingerprint
 
-WINDOW_S = 30.0
+WINDOW_S = 10.0
+OVERLAP_S = 2.0
 # Shorter clips are zero-padded to this before encoding: a convolutional front end needs a few frames.
 MIN_CLIP_S = 0.5
 
@@ -74,7 +77,7 @@ class SpeechEncoder(ABC):
     dim: int
     hop_samples: int
     window_s: float = WINDOW_S
-    overlap_s: float = 10.0
+    overlap_s: float = OVERLAP_S
 
     @property
     def rate_hz(self) -> float:
@@ -144,8 +147,11 @@ def shipped_whisper_dir() -> Path:
 class WhisperEncoder(SpeechEncoder):
     """Whisper's audio encoder: log-mel (faster-whisper's extractor) -> CTranslate2 encoder, 50 Hz.
 
-    Each window is zero-padded to 30 s before the log-mel, as Whisper was trained, and the padded
-    part of the output is dropped.
+    Each window is zero-padded to ``window_s`` (10 s) before the log-mel, and the padded part of the
+    output is dropped. Whisper was trained on 30 s inputs, but its encoder takes shorter ones (the
+    position embedding cut to length): on ZEGGS speech a 10 s window's outputs have a cosine
+    similarity of 0.99 on average with those of the same audio padded to 30 s, at a fifth of the cost
+    (0.05 s vs 0.27 s per window on two cores), and streaming encodes a window every 8 s.
     """
 
     name = "whisper"
