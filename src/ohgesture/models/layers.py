@@ -9,6 +9,8 @@ package for one function is not worth it.
 
 from __future__ import annotations
 
+import functools
+
 import torch
 from torch import Tensor, nn
 from torch.nn import functional
@@ -20,10 +22,31 @@ def rotary(x: Tensor, positions: Tensor, base: float = 10000.0) -> Tensor:
     ``positions`` (L,) may be any real numbers; ``d`` must be even. Norms are kept, and
     ``<rotary(q, i), rotary(k, j)>`` is a function of ``q, k`` and ``i - j`` alone (RoFormer Eq. 16).
     """
+    cos, sin = rotation_angles(positions.to(x.device), x.shape[-1], base)
+    return rotate(x, cos.to(x.dtype), sin.to(x.dtype))
+
+
+def rotation_angles(positions: Tensor, dim: int, base: float = 10000.0) -> tuple[Tensor, Tensor]:
+    """(cos, sin), each (L, dim/2) float32, of the angles ``positions * base^(-2k/dim)``."""
+    half = dim // 2
+    frequencies = base ** (-torch.arange(half, device=positions.device, dtype=torch.float32) / half)
+    angles = positions.to(torch.float32)[:, None] * frequencies  # (L, d/2)
+    return angles.cos(), angles.sin()
+
+
+@functools.lru_cache(maxsize=32)
+def frame_rotation(length: int, dim: int, device: torch.device, dtype: torch.dtype) -> tuple[Tensor, Tensor]:
+    """:func:`rotation_angles` of the positions ``0..length-1``, computed once per shape: every layer
+    of every denoising step asks for the same table (recomputing it was a fifth of a forward pass).
+    Made outside inference mode, so that a table first built while sampling can serve training too."""
+    with torch.inference_mode(False):
+        cos, sin = rotation_angles(torch.arange(length, device=device), dim)
+        return cos.to(dtype), sin.to(dtype)
+
+
+def rotate(x: Tensor, cos: Tensor, sin: Tensor) -> Tensor:
+    """Rotate the pairs ``(x_k, x_{k + d/2})`` of ``x`` (..., L, d) by the angles of ``cos, sin`` (L, d/2)."""
     half = x.shape[-1] // 2
-    frequencies = base ** (-torch.arange(half, device=x.device, dtype=torch.float32) / half)  # (d/2,)
-    angles = positions.to(device=x.device, dtype=torch.float32)[:, None] * frequencies  # (L, d/2)
-    cos, sin = angles.cos().to(x.dtype), angles.sin().to(x.dtype)
     first, second = x[..., :half], x[..., half:]
     return torch.cat([first * cos - second * sin, first * sin + second * cos], dim=-1)
 
@@ -33,7 +56,10 @@ def full_precision(module: nn.Module, *inputs: Tensor) -> Tensor:
     projection): under bf16 autocast the output would keep bf16's 3 significant digits, and an eps
     model's x0 = (x_t - sqrt(1 - abar) eps) / sqrt(abar) (EMoG Eq. 7) multiplies that rounding error
     by up to ~157 at the noisiest steps of the linear schedule, in L_rec and at sampling."""
-    with torch.autocast(inputs[0].device.type, enabled=False):
+    device = inputs[0].device.type
+    if not torch.is_autocast_enabled(device):  # nothing to undo (sampling): skip the context's cost
+        return module(*(x.float() for x in inputs))
+    with torch.autocast(device, enabled=False):
         return module(*(x.float() for x in inputs))
 
 
@@ -65,7 +91,10 @@ def visible_keys(allowed: Tensor, key_valid: Tensor | None) -> Tensor:
 
 
 class RotarySelfAttention(nn.Module):
-    """Multi-head self-attention with rotary positions on queries and keys (values are not rotated)."""
+    """Multi-head self-attention with rotary positions on queries and keys (values are not rotated).
+
+    The tokens sit at positions ``0..L-1``: rotary scores depend on offsets only, so any other start
+    would give the same output."""
 
     def __init__(self, width: int, heads: int, dropout: float):
         super().__init__()
@@ -76,11 +105,12 @@ class RotarySelfAttention(nn.Module):
         self.qkv = nn.Linear(width, 3 * width)
         self.out = nn.Linear(width, width)
 
-    def forward(self, x: Tensor, positions: Tensor, mask: Tensor | None = None) -> Tensor:
-        """x (B, L, W), positions (L,), mask broadcastable to (B, H, L, L) with True = may attend."""
+    def forward(self, x: Tensor, mask: Tensor | None = None) -> Tensor:
+        """x (B, L, W), mask broadcastable to (B, H, L, L) with True = may attend."""
         batch, length, width = x.shape
         q, k, v = self.qkv(x).view(batch, length, 3, self.heads, width // self.heads).permute(2, 0, 3, 1, 4)
-        q, k = rotary(q, positions), rotary(k, positions)  # (B, H, L, W/H)
+        cos, sin = frame_rotation(length, width // self.heads, x.device, q.dtype)
+        q, k = rotate(q, cos, sin), rotate(k, cos, sin)  # (B, H, L, W/H)
         dropout = self.dropout if self.training else 0.0
         attended = functional.scaled_dot_product_attention(q, k, v, attn_mask=mask, dropout_p=dropout)
         return self.out(attended.transpose(1, 2).reshape(batch, length, width))
@@ -103,7 +133,7 @@ class LocalAttention(nn.Module):
     def forward(self, x: Tensor, key_valid: Tensor | None = None) -> Tensor:  # (B, L, W) -> (B, L, W)
         length = x.shape[1]
         mask = visible_keys(band_mask(length, self.window, x.device), key_valid)
-        return self.attention(x, torch.arange(length, device=x.device), mask)
+        return self.attention(x, mask)
 
 
 class RotaryEncoderLayer(nn.Module):
@@ -127,6 +157,6 @@ class RotaryEncoderLayer(nn.Module):
         self.norm_feedforward = Float32LayerNorm(width)
         self.dropout = nn.Dropout(dropout)
 
-    def forward(self, x: Tensor, positions: Tensor, mask: Tensor | None = None) -> Tensor:  # (B, L, W)
-        x = self.norm_attention(x + self.dropout(self.attention(x, positions, mask)))
+    def forward(self, x: Tensor, mask: Tensor | None = None) -> Tensor:  # (B, L, W)
+        x = self.norm_attention(x + self.dropout(self.attention(x, mask)))
         return self.norm_feedforward(x + self.dropout(self.feedforward(x)))

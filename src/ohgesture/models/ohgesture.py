@@ -134,10 +134,9 @@ class OHGesture(nn.Module):
         )  # (B, M, 2W + Da)
         h = self.after_local(self.local(self.fuse(fused), cond.frame_mask))  # (B, M, W)
         tokens = torch.cat([z[:, None], h], dim=1)  # (B, 1 + M, W): Eq. 1.8's concat(z_tk || h_t)
-        positions = torch.arange(frames + 1, device=x_t.device)
         mask = self.encoder_mask(cond.frame_mask, frames + 1)
         for layer in self.encoder:
-            tokens = layer(tokens, positions, mask)
+            tokens = layer(tokens, mask)
         return full_precision(self.decode, tokens[:, 1:]).view_as(x_t)  # float32 under autocast
 
     def global_token(self, t: Tensor, cond: Conditioning) -> Tensor:

@@ -12,7 +12,6 @@ code smooths the raw 6D values instead, which leaves the rotation manifold.
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import butter, filtfilt
 from scipy.spatial.transform import Rotation
 
 from ohgesture.errors import OhgestureError
@@ -34,6 +33,8 @@ def smooth_rotations(motion: Motion, cutoff_hz: float) -> Motion:
     check_cutoff(cutoff_hz, motion.fps)
     if motion.num_frames < 2:
         return motion
+    from scipy.signal import butter, filtfilt  # here: scipy.signal costs 0.7 s of every start-up
+
     b, a = butter(ORDER, cutoff_hz / (motion.fps / 2))
     low_pass = lambda values: filtfilt(b, a, values, axis=0, padlen=min(3 * len(b), len(values) - 1))  # noqa: E731
     translations = motion.joint_translations
