@@ -17,7 +17,7 @@ from ohgesture.data.preprocess import PreprocessSettings, preprocess
 from ohgesture.data.synthetic import SAMPLE_RATE, synthesize_take, write_corpus
 from ohgesture.errors import LabelError, OhgestureError
 from ohgesture.motion import read_bvh, write_bvh
-from ohgesture.pipeline import EMOG_OVERLAP, GesturePipeline, clip_starts
+from ohgesture.pipeline import EMOG_OVERLAP, GesturePipeline, clip_starts, concatenate
 from ohgesture.train import Trainer
 from ohgesture.training_config import TrainConfig
 
@@ -143,6 +143,25 @@ def test_same_seed_same_motion_and_stream_equals_the_full_call(pipe, speech):
     assert np.array_equal(full.rotations, again.rotations)
     assert np.array_equal(np.concatenate([c.rotations for c in chunks]), full.rotations)
     assert not np.array_equal(full.rotations, other.rotations)
+
+
+def test_takes_generated_side_by_side_equal_each_take_alone(pipe, speech):
+    """generate_batch denoises clip k of every take in one batch (takes of unequal lengths, one shorter
+    than a clip); each take's own generators keep its noise, so each equals its solo generation."""
+    lengths = [len(speech), len(speech) // 2, round(1.5 * SAMPLE_RATE)]
+    takes = [(pipe.audio_features(speech[:length]), None) for length in lengths]
+    controls = [{"emotion": emotion, "seed": seed, "steps": 4, "guidance": 2.0}
+                for emotion, seed in (("happiness", 1), ("anger", 2), ("sadness", 3))]
+    with model_calls(pipe) as calls:
+        together = pipe.generate_batch(takes, controls)
+    # guidance gives two rows per take; the take shorter than a clip is a batch of its own length
+    assert max(len(x_t) for x_t, *_ in calls) == 2 * 2
+    for (audio, _), options, motion in zip(takes, controls, together, strict=True):
+        alone = concatenate(list(pipe.stream_features(audio, **options)))
+        assert motion.num_frames == alone.num_frames == len(audio)
+        np.testing.assert_allclose(motion.rotations, alone.rotations, atol=1e-4)
+        np.testing.assert_allclose(motion.root_positions, alone.root_positions, atol=1e-3)
+    assert not np.allclose(together[1].rotations, together[0].rotations[: together[1].num_frames])
 
 
 def test_guidance_steers_away_from_c_null_which_keeps_the_speech(pipe, speech):

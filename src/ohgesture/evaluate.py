@@ -44,11 +44,15 @@ from ohgesture.metrics import (
 from ohgesture.motion import Motion, decode, encode
 from ohgesture.motion.rotations import quat_to_euler
 from ohgesture.motion.subsets import subset_motion
-from ohgesture.pipeline import GesturePipeline, concatenate
+from ohgesture.pipeline import GesturePipeline
 from ohgesture.sampling import DEFAULT_STEPS
 
 SAMPLE_RATE = 16000
 SYSTEMS = ("model", "ground_truth", "mean_pose", "random_clip", "noise")
+
+
+TAKES_PER_BATCH = 16
+"""Takes whose clips are denoised side by side (memory grows with it; speed gains little past 16)."""
 
 
 def evaluate(
@@ -75,13 +79,15 @@ def evaluate(
         raise OhgestureError(f"{cache.folder}: no takes in the {split} split")
     train = [cache.read(t, "motion", 0, t["frames"]) for t in cache.takes("train")]
     sequences: dict[str, list[np.ndarray]] = {name: [] for name in SYSTEMS}
-    for index, take in enumerate(takes):
-        real = cache.read(take, "motion", 0, take["frames"])  # (T, J, C) raw features
-        sequences["model"].append(generate_features(pipe, cache, take, steps, guidance, seed + index))
-        for name, values in baselines(real, train, seed=seed + index).items():
-            sequences[name].append(values)
+    for first in range(0, len(takes), TAKES_PER_BATCH):
+        group = takes[first : first + TAKES_PER_BATCH]
+        sequences["model"] += generate_features(pipe, cache, group, steps, guidance, seed + first)
+        for index, take in enumerate(group, start=first):
+            real = cache.read(take, "motion", 0, take["frames"])  # (T, J, C) raw features
+            for name, values in baselines(real, train, seed=seed + index).items():
+                sequences[name].append(values)
         if progress is not None:
-            progress(index + 1, len(takes))
+            progress(first + len(group), len(takes))
     audio = [load_audio(t["audio"]) if t.get("audio") else None for t in takes]
     semantic = [cache.read(t, "semantic", 0, t["frames"]) for t in takes]
     encoder = load_motion_encoder(fgd_encoder) if fgd_encoder is not None else None
@@ -106,19 +112,23 @@ def evaluate(
 
 
 def generate_features(
-    pipe: GesturePipeline, cache: Cache, take: dict, steps: int, guidance: float, seed: int
-) -> np.ndarray:
-    """The model's raw motion features (T, J, C) for a cached take's speech, in the take's emotion."""
-    names = pipe.record["audio_features"]
-    parts = [cache.read(take, name, 0, take["frames"]) for name in names]
-    audio = np.concatenate(
-        [normalize(p, pipe.statistics, n) for p, n in zip(parts, names, strict=True)], axis=-1
-    )
-    text = cache.read(take, "text", 0, take["frames"]) if pipe.record["text"] else None
-    emotion = take["emotion"] if take["emotion"] in pipe.labels else None
-    chunks = pipe.stream_features(audio, text, emotion=emotion, guidance=guidance, steps=steps, seed=seed)
-    motion = subset_motion(concatenate(list(chunks)), pipe.skeleton.names)
-    return encode(motion, pipe.representation)
+    pipe: GesturePipeline, cache: Cache, takes: list[dict], steps: int, guidance: float, seed: int
+) -> list[np.ndarray]:
+    """The model's raw motion features (T, J, C) for cached takes' speech, each in its take's emotion
+    and with seed ``seed + i`` for the i-th; their clips are denoised in batches across the takes."""
+    inputs, controls = [], []
+    for index, take in enumerate(takes):
+        names = pipe.record["audio_features"]
+        parts = [cache.read(take, name, 0, take["frames"]) for name in names]
+        audio = np.concatenate(
+            [normalize(p, pipe.statistics, n) for p, n in zip(parts, names, strict=True)], axis=-1
+        )
+        text = cache.read(take, "text", 0, take["frames"]) if pipe.record["text"] else None
+        emotion = take["emotion"] if take["emotion"] in pipe.labels else None
+        inputs.append((audio, text))
+        controls.append({"emotion": emotion, "guidance": guidance, "steps": steps, "seed": seed + index})
+    motions = pipe.generate_batch(inputs, controls)
+    return [encode(subset_motion(motion, pipe.skeleton.names), pipe.representation) for motion in motions]
 
 
 def score(

@@ -25,6 +25,7 @@ from torch import Tensor, nn
 
 from ohgesture.conditioning import Conditioning
 from ohgesture.diffusion import Callback, Known, ModelFn, Schedule, predict_x0, respace, sample, x0_to_eps
+from ohgesture.diffusion.noise import Generators
 from ohgesture.diffusion.threshold import DynamicThreshold
 
 Term = tuple[Conditioning, float]
@@ -102,7 +103,7 @@ def sample_clip(
     emotion_to: Tensor | None = None,
     mix: float | None = None,
     known: Known | None = None,
-    generator: torch.Generator | None = None,
+    generator: Generators = None,
     callback: Callback | None = None,
     threshold: DynamicThreshold | None = None,
 ) -> Tensor:
@@ -116,8 +117,8 @@ def sample_clip(
     by inpainting; ``callback(step_index, num_steps, x_t, x0_hat)`` reports progress; ``threshold``
     dynamically thresholds the x0 estimate of every step (for eps models, see ``diffusion.threshold``).
     The model runs in eval mode under ``torch.inference_mode`` (its mode is restored afterwards), with
-    the schedules moved to its device once. ``generator`` lives on the model's device; the same
-    generator state gives the same clips, bit for bit.
+    the schedules moved to its device once. ``generator`` (one, or one per clip) lives on the model's
+    device; the same generator state gives the same clips, bit for bit.
     """
     if cond.audio.shape[1] != num_frames:
         raise ValueError(f"the condition covers {cond.audio.shape[1]} frames, not num_frames {num_frames}")

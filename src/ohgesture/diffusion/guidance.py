@@ -14,6 +14,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
+from ohgesture.diffusion.noise import Generators, gaussian
 from ohgesture.diffusion.process import q_sample
 from ohgesture.diffusion.schedule import Schedule
 
@@ -83,7 +84,7 @@ def paste_known(x: Tensor, known: Known) -> Tensor:
 
 
 def impose_known(
-    x_t: Tensor, known: Known, schedule: Schedule, step: int, generator: torch.Generator | None = None
+    x_t: Tensor, known: Known, schedule: Schedule, step: int, generator: Generators = None
 ) -> Tensor:
     """``x_t`` with its known entries replaced by the reference noised to ``step``, with fresh noise
     (EMoG Eq. 1 applied to the seed pose or to the kept joints at every step).
@@ -93,6 +94,6 @@ def impose_known(
     prediction, step after step.
     """
     values = known.values.to(x_t).expand_as(x_t)  # (B, ...)
-    noise = torch.randn(x_t.shape, generator=generator, device=x_t.device, dtype=x_t.dtype)
+    noise = gaussian(x_t.shape, generator, x_t.device, x_t.dtype)
     t = torch.full((x_t.shape[0],), step, dtype=torch.long, device=x_t.device)
     return paste_known(x_t, Known(q_sample(schedule, values, t, noise), known.mask))

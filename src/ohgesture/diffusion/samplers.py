@@ -15,6 +15,7 @@ import torch
 from torch import Tensor
 
 from ohgesture.diffusion.guidance import Known, ModelFn, impose_known, paste_known
+from ohgesture.diffusion.noise import Generators, gaussian, generator_device
 from ohgesture.diffusion.process import (
     Prediction,
     check_prediction,
@@ -30,14 +31,14 @@ Callback = Callable[[int, int, Tensor, Tensor], None]
 Step = Callable[[Tensor, Tensor, int, Tensor], Tensor]
 
 
-def standard_normal(like: Tensor, generator: torch.Generator | None) -> Tensor:
-    return torch.randn(like.shape, generator=generator, device=like.device, dtype=like.dtype)
+def standard_normal(like: Tensor, generator: Generators) -> Tensor:
+    return gaussian(like.shape, generator, like.device, like.dtype)
 
 
 def initial_noise(
     shape: tuple[int, ...],
     noise: Tensor | None,
-    generator: torch.Generator | None,
+    generator: Generators,
     device: torch.device | str | None,
 ) -> Tensor:
     """x_T: the given ``noise``, or a fresh draw on ``device`` (default: the generator's device)."""
@@ -45,9 +46,7 @@ def initial_noise(
         if tuple(noise.shape) != tuple(shape):
             raise ValueError(f"initial noise has shape {tuple(noise.shape)}, expected {tuple(shape)}")
         return noise
-    if device is None:
-        device = generator.device if generator is not None else "cpu"
-    return torch.randn(shape, generator=generator, device=device)
+    return gaussian(shape, generator, device if device is not None else generator_device(generator))
 
 
 @torch.no_grad()
@@ -58,7 +57,7 @@ def denoise_loop(
     step_fn: Step,
     *,
     prediction: Prediction,
-    generator: torch.Generator | None,
+    generator: Generators,
     noise: Tensor | None,
     callback: Callback | None,
     known: Known | None,
@@ -92,7 +91,7 @@ def ddpm_sample(
     schedule: Schedule,
     *,
     prediction: Prediction,
-    generator: torch.Generator | None = None,
+    generator: Generators = None,
     noise: Tensor | None = None,
     callback: Callback | None = None,
     known: Known | None = None,
@@ -145,7 +144,7 @@ def ddim_sample(
     *,
     prediction: Prediction,
     eta: float = 0.0,
-    generator: torch.Generator | None = None,
+    generator: Generators = None,
     noise: Tensor | None = None,
     callback: Callback | None = None,
     known: Known | None = None,
@@ -198,7 +197,7 @@ def dpmpp_sample(
     schedule: Schedule,
     *,
     prediction: Prediction,
-    generator: torch.Generator | None = None,
+    generator: Generators = None,
     noise: Tensor | None = None,
     callback: Callback | None = None,
     known: Known | None = None,
@@ -270,7 +269,7 @@ def sample(
     *,
     prediction: Prediction,
     eta: float = 0.0,
-    generator: torch.Generator | None = None,
+    generator: Generators = None,
     noise: Tensor | None = None,
     callback: Callback | None = None,
     known: Known | None = None,
