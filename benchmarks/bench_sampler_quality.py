@@ -12,8 +12,9 @@ given the noise), and is scored by:
   corpus was built from, as tests/test_learning.py scores it; on ZEGGS, the correlation between mean
   joint speed and the audio's onset strength.
 
-Each score is the mean over the seeds; "vs DDIM 50" is the relative change of that mean, and the
-"DDIM 50, other seeds" row gives the seed-to-seed noise the changes should be read against.
+The FGDs are computed on the samples of all seeds pooled, the timing is the mean over the seeds; "vs
+DDIM 50" is the relative change, and the "DDIM 50, other seeds" row gives the seed-to-seed noise the
+changes should be read against.
 """
 
 from __future__ import annotations
@@ -162,30 +163,32 @@ def timing(pipe: GesturePipeline, speech: Speech, clip_positions: list[np.ndarra
     return float(np.mean(scores))
 
 
-def scores(pipe: GesturePipeline, speech: Speech, encoder, generated: np.ndarray) -> dict[str, float]:
+def scores(pipe: GesturePipeline, speech: Speech, encoder, generated: list[np.ndarray]) -> dict[str, float]:
+    """FGD of the seeds' samples pooled (one Frechet distance over all of them, whose estimate is less
+    noisy than a mean of per-seed distances), and the mean timing over the seeds."""
     real = denormalize(speech.batch["motion"].numpy(), pipe.statistics, "motion")  # (W, N, J, C)
     flat = lambda x: x.reshape(*x.shape[:2], -1)  # noqa: E731
     cut = lambda x: np.concatenate([windows_of(clip, FGD_WINDOW, 8) for clip in flat(x)])  # noqa: E731
-    return {"fgd_raw": raw_fgd(flat(real), flat(generated)),
-            "fgd": fgd(cut(real), cut(generated), encoder),
-            "timing": timing(pipe, speech, positions(pipe, generated))}
+    pooled = np.concatenate(generated)  # (S * W, N, J, C)
+    return {"fgd_raw": raw_fgd(flat(real), flat(pooled)),
+            "fgd": fgd(cut(real), cut(pooled), encoder),
+            "timing": float(np.mean([timing(pipe, speech, positions(pipe, g)) for g in generated]))}
 
 
 def measure(pipe, speech, encoder, sampler: str, steps: int, seeds: list[int]) -> tuple[dict, float]:
-    results, seconds = [], 0.0
+    generated, seconds = [], 0.0
     for seed in seeds:
         start = time.perf_counter()
-        generated = generate(pipe, speech, sampler, steps, seed)
+        generated.append(generate(pipe, speech, sampler, steps, seed))
         seconds += time.perf_counter() - start
-        results.append(scores(pipe, speech, encoder, generated))
-    return {key: float(np.mean([r[key] for r in results])) for key in results[0]}, seconds / len(seeds)
+    return scores(pipe, speech, encoder, generated), seconds / len(seeds)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--settings", nargs="+", default=["ddim:25", "ddim:10", "dpmpp:25", "dpmpp:15",
                                                           "dpmpp:10", "dpmpp:8", "dpmpp:6"])
-    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--seeds", type=int, default=8)
     parser.add_argument("--corpora", nargs="+", default=["synthetic", "zeggs"],
                         choices=["synthetic", "zeggs"])
     parser.add_argument("--workdir", type=Path, help="keep the trained models here between runs")

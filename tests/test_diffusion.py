@@ -37,6 +37,7 @@ from ohgesture.diffusion import (
     v_to_x0,
     x0_to_eps,
 )
+from ohgesture.diffusion.noise import gaussian
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -491,3 +492,12 @@ def test_inpainting_moves_the_unknown_part_towards_its_conditional(sampler: str)
     conditional = mean[1] + rho * (k - mean[0])
     moved = (x[:, 1].mean() - mean[1]) / (conditional - mean[1])
     assert 0.3 < moved < 1.05
+
+
+def test_one_generator_per_row_draws_each_row_as_if_alone():
+    generators = [torch.Generator().manual_seed(seed) for seed in (5, 6, 7)]
+    batch = gaussian((3, 4, 2), generators, "cpu")
+    for row, seed in zip(batch, (5, 6, 7), strict=True):
+        torch.testing.assert_close(row, torch.randn((4, 2), generator=torch.Generator().manual_seed(seed)))
+    with pytest.raises(ValueError, match="2 generators for a batch of 3"):
+        gaussian((3, 4), generators[:2], "cpu")
