@@ -370,7 +370,8 @@ class Trainer:
             statistics = {k: torch.from_numpy(np.asarray(v)) for k, v in self.cache.statistics.items()}
             state = {"step": self.step, "model": self.model.state_dict(), "history": self.history,
                      "optimizer": self.optimizer.state_dict(), "scheduler": self.scheduler.state_dict()}
-            save_checkpoint(self.checkpoint_dir, config=self.record, weights=self.ema, normalizer=statistics,
+            record = {**self.record, "trained_steps": self.step}  # info reads it without the trainer state
+            save_checkpoint(self.checkpoint_dir, config=record, weights=self.ema, normalizer=statistics,
                             skeleton=read_bvh(self.cache.folder / "full_skeleton.bvh").skeleton,
                             trainer_state=state)
             atomic_write_text(self.out / "losses.json", json.dumps(self.history))

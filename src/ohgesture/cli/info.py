@@ -80,20 +80,31 @@ def folder_summary(path: Path) -> dict[str, object]:
             raise InputFileError(path / "index.json", f"is not a cache index ({error!r})") from None
     from ohgesture.checkpoint import GESTURE_MODEL, load_checkpoint
 
-    checkpoint = load_checkpoint(path)
-    config = checkpoint.config
-    if config.get("format") != GESTURE_MODEL:
-        return {"checkpoint": str(path), "contents": ", ".join(sorted(config))}
+    if _format(path) != GESTURE_MODEL:  # load_checkpoint names what is wrong, if anything is
+        return {"checkpoint": str(path), "contents": ", ".join(sorted(load_checkpoint(path).config))}
     from ohgesture.pipeline import GesturePipeline
 
-    GesturePipeline(path)  # the checks generation runs too: the weights fit the config
-    parameters = sum(tensor.numel() for tensor in checkpoint.weights.values())
-    state = checkpoint.trainer_state()
+    pipe = GesturePipeline(path)  # the checks generation runs too: the weights fit the config
+    config = pipe.record
+    parameters = sum(tensor.numel() for tensor in pipe.model.state_dict().values())
+    steps = config.get("trained_steps")
+    if steps is None:  # checkpoints from before config.json recorded it
+        state = load_checkpoint(path).trainer_state()
+        steps = state["step"] if state else None
     return {"checkpoint": str(path), "model": config["model"], "parameters": f"{parameters:,}",
-            "trained": f"{state['step']} steps" if state else "unknown",
+            "trained": "unknown" if steps is None else f"{steps} steps",
             "fps": f"{config['fps']:g}", "clip": f"{config['clip_frames']} frames",
-            "skeleton": f"{len(config['joints'])} of {checkpoint.skeleton.num_joints} joints generated",
+            "skeleton": f"{len(config['joints'])} of {pipe.full_skeleton.num_joints} joints generated",
             "audio": " + ".join(config["audio_features"]) + (" + text" if config["text"] else ""),
             "emotions": ", ".join(config["labels"]["names"]),
             "speakers": ", ".join(f"{i} {name}" for i, name in enumerate(config.get("speakers") or []))
             or "none"}
+
+
+def _format(checkpoint: Path) -> str | None:
+    """The ``format`` of a checkpoint's config.json, None if it cannot be read (loading says why)."""
+    try:
+        config = json.loads((checkpoint / "config.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return config.get("format") if isinstance(config, dict) else None
