@@ -270,6 +270,8 @@ def test_generate_command_writes_bvh_npz_and_refuses_to_overwrite(pipe, speech, 
     assert main(["info", str(pipe.directory)]) == 0
     summary = capsys.readouterr().out
     assert "emotions: neutral, happiness" in summary and "speakers: 0 ava, 1 ben" in summary
+    assert "trained: 20 steps" in summary  # from config.json, as the trainer state says
+    assert torch.load(pipe.directory / "trainer_state.pt", weights_only=False)["step"] == 20
     speaker = [*args[:7], "--speaker", "ben", "--out", str(tmp_path / "s.bvh")]
     assert main(speaker) == 0 and read_bvh(tmp_path / "s.bvh").num_frames == round(7.3 * pipe.fps)
     wrong = [*args[:7], "--speaker", "zoe", "--out", str(tmp_path / "w.bvh")]
