@@ -15,10 +15,11 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from bench_generate import paper_checkpoint, zeggs_cache
+from bench_generate import paper_checkpoint
 from common import data_dir, machine_line
 
 from ohgesture.features.audio import load_audio
+from ohgesture.pipeline import GesturePipeline
 
 
 def first_and_total(pipe, audio: np.ndarray) -> tuple[float, float]:
@@ -38,8 +39,8 @@ def main() -> None:
     print("| audio | first chunk (s) | all (s) |")
     print("|---|---|---|", flush=True)
     with tempfile.TemporaryDirectory() as scratch:
-        folder = Path(scratch)
-        pipe = paper_checkpoint("ohgesture_zeggs.yaml", zeggs_cache(folder), folder / "ohgesture")
+        folder = Path(os.environ.get("BENCH_WORKDIR", scratch))  # keep the checkpoint between runs
+        pipe = GesturePipeline.from_pretrained(paper_checkpoint("ohgesture", folder))
         first_and_total(pipe, speech[: 10 * 16000])  # start-up (librosa, Whisper) is not streaming
         for seconds in (10, 60, 600):
             audio = np.tile(speech, int(np.ceil(seconds * 16000 / len(speech))))[: seconds * 16000]
