@@ -5,7 +5,10 @@ The corpus, the onsets and the judgement are those of tests/test_learning.py: Be
 0.1 s) of each held-out take's motion against the stressed-syllable onsets it was built from, and
 against every other take's; the model has learnt the timing when its own speech scores clearly more.
 Here the motion is what a live stream hands out: pushes of 0.1 s, a clip every 8 frames seeing the
-audio 0.5 s past what it emits and none after.
+audio 0.5 s past what it emits and none after, its first 8 frames inpainted to those already sent.
+Measured (2026-12-15, the checkpoint this test trains): 0.596 on its own speech vs 0.549 on other
+speech; the first layout, which cross-faded every frame handed out from the previous clip, scored
+0.548 vs 0.535 (docs/streaming.md has why and the other layouts tried).
 """
 
 from __future__ import annotations
@@ -38,8 +41,6 @@ def streamed(pipe: GesturePipeline, audio: np.ndarray, emotion: str, seed: int):
     return concatenate(chunks + stream.end())
 
 
-@pytest.mark.xfail(strict=False, reason="issue 12, open: measured in CI 2026-12-15, BeatAlign 0.548 on its "
-                   "own speech vs 0.535 on other speech, short of the +0.03 the learning tests ask")
 def test_lookahead_stream_keeps_the_timing_of_unseen_speech(cache, corpus, tmp_path):  # noqa: F811
     config = load_config(TrainConfig, CONFIGS / "ohgesture_tiny.yaml", ["data.audio_lookahead=0.5"])
     Trainer(config, cache.folder, tmp_path).fit()

@@ -338,13 +338,14 @@ class GesturePipeline:
         shared: int | None = None,
     ) -> np.ndarray:
         """One clip of normalised features (N, J, C) from its audio (N, Da) and text (N, Dt) rows;
-        ``recent``: the frames generated before; ``shared``: at most so many of them inpainted (EMoG)."""
+        ``recent``: the frames generated before; ``shared``: the first so many frames of the clip are
+        inpainted to ``recent`` (look-ahead streaming; offline only EMoG inpaints, its whole overlap)."""
         length = len(audio)
         device = self.device
         as_batch = lambda values: torch.from_numpy(np.ascontiguousarray(values))[None].to(device)  # noqa: E731
         seed_tokens, overlap_values = self._seed(index, start, request, recent)
-        if overlap_values is not None and shared is not None:
-            overlap_values = overlap_values[:shared]
+        if shared:  # look-ahead streaming: the frames handed out already, for both families
+            overlap_values = recent.after(start)[:shared]
         cond = Conditioning(
             audio=as_batch(audio),
             text=None if text is None else as_batch(text),
@@ -382,7 +383,7 @@ class GesturePipeline:
         it shares with the clips before by inpainting: the seed pose's last 4 frames for the first clip.
         """
         if self.model.seed_gesture:
-            source = request.seed_features if index == 0 else recent.before(start, self.seed_frames)
+            source = request.seed_features if start == 0 else recent.before(start, self.seed_frames)
             return (None if source is None else _fit_frames(source, self.seed_frames, pad_front=True)), None
         if index == 0:
             return None, (None if request.seed_features is None else request.seed_features[-EMOG_OVERLAP:])
@@ -438,8 +439,12 @@ class ClipStream:
     next clip's features are final (the full call and :meth:`GesturePipeline.stream` are this).
     Look-ahead ``L`` frames: a clip every ``hop = max(L, overlap)`` frames, sampled as soon as the
     audio reaches ``L`` frames past the ``hop`` frames it emits; it sees the audio up to there and
-    zeros after (the normalised mean: how ``data.audio_lookahead`` hides the audio in training). Its
-    first ``overlap`` frames are cross-faded from the previous clip, which seeds it as offline.
+    zeros after (the normalised mean: how ``data.audio_lookahead`` hides the audio in training). It
+    starts ``overlap`` frames before the frames it emits, and those are inpainted to the frames
+    handed out already (OHGesture seeded, as offline, by the frames before them), so its emitted
+    frames are its own, continuing what was sent; only their first ``overlap // 2`` fade in from the
+    previous clip's guess of them. Cross-fading all of them with the previous clip, whose frames there
+    lay at its own cut, blurred the strokes (docs/streaming.md has the measurements).
     """
 
     def __init__(self, pipe: GesturePipeline, request: Request, text, progress=None,
@@ -480,14 +485,15 @@ class ClipStream:
             if total is None and stop > features.frames:
                 return None
             return start, features.audio(start, stop)
-        start = self.index * self.hop
+        first = self.index * self.hop  # the first frame it emits
+        start = max(first - pipe.overlap, 0)
         if total is not None:
-            if start >= total:
+            if first >= total:
                 self.finished = True
                 return None
             audio = features.audio(start, min(start + pipe.clip_frames, total))
         else:
-            cut = start + self.hop + self.lookahead
+            cut = first + self.hop + self.lookahead
             if not features.reaches(cut):
                 return None
             audio = features.audio_if_ended(start, cut)
@@ -514,20 +520,24 @@ class ClipStream:
             yield self._rest_of_previous(offset)  # final: this clip only blends into frames after
             self.emitted = start
         text = self.text(start, start + len(audio))
-        shared = None if self.lookahead is None else pipe.overlap  # not the guesses made further ahead
+        first = None if self.lookahead is None else self.index * self.hop
+        shared = None if first is None else first - start  # the frames handed out already
         values = pipe._sample(self.index, start, audio, text, request, self.recent, shared)
         self.recent = self.recent.extended(values, start, pipe.clip_frames + pipe.seed_frames)
         clip = pipe._decode(values, self.previous, offset)
         if self.index == 0 and request.seed_features is not None and pipe.model.seed_gesture:
             clip = crossfade(pipe._held(request.seed_features[-1], pipe.overlap), clip)
-        if self.previous is not None:
-            blend_stop = self.previous.num_frames if self.lookahead is None else offset + pipe.overlap
-            clip = crossfade(self.previous.slice(offset, blend_stop), clip)
+        if self.previous is not None and self.lookahead is None:
+            clip = crossfade(self.previous.slice(offset, self.previous.num_frames), clip)
         if self.lookahead is not None:
-            stop = start + self.hop
+            stop = first + self.hop
             if features.total_frames is not None:
                 stop = min(stop, features.total_frames)
-            yield self._chunk(clip.slice(0, stop - start), start)
+            part = clip.slice(first - start, stop - start)
+            if self.previous is not None:  # soften the step inpainting leaves: fade in from the
+                ahead = first - self.previous_start  # previous clip's guess of these frames
+                part = crossfade(self.previous.slice(ahead, ahead + pipe.overlap // 2), part)
+            yield self._chunk(part, first)
             self.emitted = stop
         self.previous, self.previous_start = clip, start
         self.index += 1

@@ -9,7 +9,8 @@
   all its frames are final, so the lag is about one clip (plus the features' half-second of right
   context).
 - ``lookahead``: a clip every ``max(L, overlap)`` frames, sampled as soon as the audio reaches ``L``
-  frames past what it emits; the model sees the audio up to there and the rest hidden. Only for
+  frames past what it emits; the model sees the audio up to there and the rest hidden, and the
+  clip's first ``overlap`` frames are inpainted to the frames already handed out. Only for
   checkpoints trained with ``data.audio_lookahead`` (they learnt to gesture with the future hidden).
   The lag is about ``L`` plus the hop plus the time to sample a clip.
 
@@ -86,10 +87,14 @@ class GestureStream:
             return None
         seconds = DEFAULT_LOOKAHEAD_S if lookahead is None else float(lookahead)
         frames = round(seconds * self.pipe.fps)
-        longest = self.pipe.clip_frames - max(self.pipe.overlap, frames)
+        clip, overlap = self.pipe.clip_frames, self.pipe.overlap
+        # a clip holds the overlap it inpaints, the hop = max(L, overlap) it emits and the L after
+        longest = (clip - overlap) // 2
+        if longest < overlap:  # a short clip: the hop stays the overlap
+            longest = clip - 2 * overlap
         if not 0 <= frames <= longest:
             raise OhgestureError(f"lookahead must be between 0 and {longest / self.pipe.fps:.2f} s "
-                                 f"for clips of {self.pipe.clip_frames} frames, got {seconds} s")
+                                 f"for clips of {clip} frames, got {seconds} s")
         return frames
 
     def _text(self, start: int, stop: int) -> np.ndarray | None:
