@@ -6,7 +6,7 @@ The corpus, the onsets and the judgement are those of tests/test_learning.py: Be
 against every other take's; the model has learnt the timing when its own speech scores clearly more.
 Here the motion is what a live stream hands out: pushes of 0.1 s, a clip every 8 frames seeing the
 audio 0.5 s past what it emits and none after, its first 8 frames inpainted to those already sent.
-Measured (2026-12-15, the checkpoint this test trains): 0.596 on its own speech vs 0.549 on other
+Measured (2026-12-15, the checkpoint this test trains): 0.634 on its own speech vs 0.576 on other
 speech; the first layout, which cross-faded every frame handed out from the previous clip, scored
 0.548 vs 0.535 (docs/streaming.md has why and the other layouts tried).
 """

@@ -50,6 +50,7 @@ from ohgesture.motion.subsets import resolve_joints, subset_motion, subset_skele
 from ohgesture.sampling import DEFAULT_SAMPLER, DEFAULT_STEPS, sample_clip
 
 EMOG_OVERLAP = 4
+LOOKAHEAD_FADE = 2  # frames a look-ahead clip fades in from the previous clip's guess (docs/streaming.md)
 
 
 @dataclass(frozen=True)
@@ -499,9 +500,9 @@ class ClipStream:
     zeros after (the normalised mean: how ``data.audio_lookahead`` hides the audio in training). It
     starts ``overlap`` frames before the frames it emits, and those are inpainted to the frames
     handed out already (OHGesture seeded, as offline, by the frames before them), so its emitted
-    frames are its own, continuing what was sent; only their first ``overlap // 2`` fade in from the
-    previous clip's guess of them. Cross-fading all of them with the previous clip, whose frames there
-    lay at its own cut, blurred the strokes (docs/streaming.md has the measurements).
+    frames are its own, continuing what was sent; only their first ``LOOKAHEAD_FADE`` (2) fade in
+    from the previous clip's guess of them. Cross-fading all of them with the previous clip, whose
+    frames there lay at its own cut, blurred the strokes (docs/streaming.md has the measurements).
     """
 
     def __init__(self, pipe: GesturePipeline, request: Request, text, progress=None,
@@ -606,7 +607,7 @@ class ClipStream:
             part = clip.slice(first - start, stop - start)
             if self.previous is not None:  # soften the step inpainting leaves: fade in from the
                 ahead = first - self.previous_start  # previous clip's guess of these frames
-                part = crossfade(self.previous.slice(ahead, ahead + pipe.overlap // 2), part)
+                part = crossfade(self.previous.slice(ahead, ahead + LOOKAHEAD_FADE), part)
             yield self._chunk(part, first)
             self.emitted = stop
         self.previous, self.previous_start = clip, start
