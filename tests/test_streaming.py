@@ -208,6 +208,16 @@ def test_lookahead_hands_frames_out_half_a_second_behind_the_audio(ahead, speech
     assert np.isfinite(one.rotations).all()
 
 
+def test_the_longest_lookahead_fills_a_clip(ahead, speech):
+    """A look-ahead clip holds the 8 frames it inpaints, the hop (max(L, 8)) it hands out and the L
+    after: 8 + 2 L <= 40, so L is at most 16 frames (1.07 s at 15 fps), and that one still streams."""
+    with pytest.raises(OhgestureError, match=r"between 0 and 1\.07 s"):
+        GestureStream(ahead, mode="lookahead", lookahead=17 / 15)
+    stream = GestureStream(ahead, mode="lookahead", lookahead=16 / 15, **CONTROLS)
+    motion = concatenate(pushed(stream, speech[: 5 * SAMPLE_RATE], [4000]))
+    assert stream.frames == motion.num_frames == 75 and np.isfinite(motion.rotations).all()
+
+
 @pytest.mark.slow
 def test_ten_minutes_streamed_keep_memory_flat(pipe):
     minute = synthesize_take(31, seconds=60.0, seed=13).audio
