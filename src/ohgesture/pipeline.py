@@ -50,6 +50,7 @@ from ohgesture.motion.subsets import resolve_joints, subset_motion, subset_skele
 from ohgesture.sampling import DEFAULT_SAMPLER, DEFAULT_STEPS, sample_clip
 
 EMOG_OVERLAP = 4
+LOOKAHEAD_FADE = 2  # frames a look-ahead clip fades in from the previous clip's guess (docs/streaming.md)
 
 
 @dataclass(frozen=True)
@@ -397,7 +398,7 @@ class GesturePipeline:
             seed_mask=None if all(t is None for t in seed_tokens) else torch.tensor(
                 [t is not None for t in seed_tokens], device=device),
         )
-        known = [self._known(len(job.audio), job.start, job.request, _shared(values, job.shared))
+        known = [self._known(len(job.audio), job.start, job.request, _inpainted(job, values))
                  for job, (_, values) in zip(jobs, seeds, strict=True)]
         generators = [torch.Generator(device).manual_seed(
             int(np.random.SeedSequence([job.request.seed, job.index]).generate_state(1)[0])) for job in jobs]
@@ -430,7 +431,7 @@ class GesturePipeline:
         it shares with the clips before by inpainting: the seed pose's last 4 frames for the first clip.
         """
         if self.model.seed_gesture:
-            source = request.seed_features if index == 0 else recent.before(start, self.seed_frames)
+            source = request.seed_features if start == 0 else recent.before(start, self.seed_frames)
             return (None if source is None else _fit_frames(source, self.seed_frames, pad_front=True)), None
         if index == 0:
             return None, (None if request.seed_features is None else request.seed_features[-EMOG_OVERLAP:])
@@ -482,7 +483,7 @@ class ClipJob:
     text: np.ndarray | None  # (N, Dt)
     request: Request
     recent: Recent
-    shared: int | None  # inpaint at most so many frames of the overlap (look-ahead), None: all
+    shared: int | None  # look-ahead: the first so many frames are those handed out, inpainted
     ready: list[Motion]
 
 
@@ -496,8 +497,12 @@ class ClipStream:
     next clip's features are final (the full call and :meth:`GesturePipeline.stream` are this).
     Look-ahead ``L`` frames: a clip every ``hop = max(L, overlap)`` frames, sampled as soon as the
     audio reaches ``L`` frames past the ``hop`` frames it emits; it sees the audio up to there and
-    zeros after (the normalised mean: how ``data.audio_lookahead`` hides the audio in training). Its
-    first ``overlap`` frames are cross-faded from the previous clip, which seeds it as offline.
+    zeros after (the normalised mean: how ``data.audio_lookahead`` hides the audio in training). It
+    starts ``overlap`` frames before the frames it emits, and those are inpainted to the frames
+    handed out already (OHGesture seeded, as offline, by the frames before them), so its emitted
+    frames are its own, continuing what was sent; only their first ``LOOKAHEAD_FADE`` (2) fade in
+    from the previous clip's guess of them. Cross-fading all of them with the previous clip, whose
+    frames there lay at its own cut, blurred the strokes (docs/streaming.md has the measurements).
     """
 
     def __init__(self, pipe: GesturePipeline, request: Request, text, progress=None,
@@ -533,7 +538,7 @@ class ClipStream:
         if self.previous is not None and self.lookahead is None and self.emitted < start:
             ready.append(self._rest_of_previous(start - self.previous_start))  # only frames after blend
             self.emitted = start
-        shared = None if self.lookahead is None else self.pipe.overlap  # not the guesses made further ahead
+        shared = None if self.lookahead is None else self.index * self.hop - start  # handed out already
         text = self.text(start, start + len(audio))
         return ClipJob(self.index, start, audio, text, self.request, self.recent, shared, ready)
 
@@ -556,14 +561,15 @@ class ClipStream:
             if total is None and stop > features.frames:
                 return None
             return start, features.audio(start, stop)
-        start = self.index * self.hop
+        first = self.index * self.hop  # the first frame it emits
+        start = max(first - pipe.overlap, 0)
         if total is not None:
-            if start >= total:
+            if first >= total:
                 self.finished = True
                 return None
             audio = features.audio(start, min(start + pipe.clip_frames, total))
         else:
-            cut = start + self.hop + self.lookahead
+            cut = first + self.hop + self.lookahead
             if not features.reaches(cut):
                 return None
             audio = features.audio_if_ended(start, cut)
@@ -591,14 +597,18 @@ class ClipStream:
         clip = pipe._decode(values, self.previous, offset)
         if self.index == 0 and request.seed_features is not None and pipe.model.seed_gesture:
             clip = crossfade(pipe._held(request.seed_features[-1], pipe.overlap), clip)
-        if self.previous is not None:
-            blend_stop = self.previous.num_frames if self.lookahead is None else offset + pipe.overlap
-            clip = crossfade(self.previous.slice(offset, blend_stop), clip)
+        if self.previous is not None and self.lookahead is None:
+            clip = crossfade(self.previous.slice(offset, self.previous.num_frames), clip)
         if self.lookahead is not None:
-            stop = start + self.hop
+            first = self.index * self.hop
+            stop = first + self.hop
             if features.total_frames is not None:
                 stop = min(stop, features.total_frames)
-            yield self._chunk(clip.slice(0, stop - start), start)
+            part = clip.slice(first - start, stop - start)
+            if self.previous is not None:  # soften the step inpainting leaves: fade in from the
+                ahead = first - self.previous_start  # previous clip's guess of these frames
+                part = crossfade(self.previous.slice(ahead, ahead + LOOKAHEAD_FADE), part)
+            yield self._chunk(part, first)
             self.emitted = stop
         self.previous, self.previous_start = clip, start
         self.index += 1
@@ -699,9 +709,10 @@ class Recent:
         return self.features[start - self.start :]
 
 
-def _shared(overlap_values: np.ndarray | None, shared: int | None) -> np.ndarray | None:
-    """The overlap frames to inpaint: all of them, or the first ``shared``."""
-    return overlap_values if overlap_values is None or shared is None else overlap_values[:shared]
+def _inpainted(job: ClipJob, overlap_values: np.ndarray | None) -> np.ndarray | None:
+    """The frames to inpaint at the clip's start: in look-ahead streaming the ``shared`` frames
+    handed out already (both families), else the family's own overlap (EMoG's), or None."""
+    return job.recent.after(job.start)[: job.shared] if job.shared else overlap_values
 
 
 def _stack_known(known: Sequence[tuple[np.ndarray, np.ndarray] | None], device) -> Known | None:
