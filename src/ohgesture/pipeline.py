@@ -419,9 +419,13 @@ class GesturePipeline:
         )
         return clip.cpu().numpy()
 
+    def _motion_shape(self, frames: int) -> tuple[int, int, int]:
+        """(N, J, C) of ``frames`` frames of the model's normalised motion features."""
+        return frames, self.skeleton.num_joints, self.statistics["motion_mean"].shape[-1]
+
     def _null_seed(self) -> np.ndarray:
         """(S, J, C) zeros: the seed of a clip without one in a batch with seeds (its mask is False)."""
-        return np.zeros((self.seed_frames, *self.statistics["motion_mean"].shape[-2:]), np.float32)
+        return np.zeros(self._motion_shape(self.seed_frames), np.float32)
 
     def _seed(self, index: int, start: int, request: Request, recent: Recent):
         """(OHGesture's seed condition (S, J, C), or None; EMoG's frames to inpaint at the start, or None).
@@ -443,7 +447,7 @@ class GesturePipeline:
         the overlap with the last clip; None when nothing is fixed."""
         if request.reference is None and overlap_values is None:
             return None
-        shape = (length, self.skeleton.num_joints, self.statistics["motion_mean"].shape[-1])
+        shape = self._motion_shape(length)
         values = np.zeros(shape, dtype=np.float32)
         mask = np.zeros(shape, dtype=np.float32)
         if request.reference is not None:
