@@ -1,20 +1,31 @@
-"""The command line starts light: ``--help`` imports no subcommand, and ``info`` on a BVH or audio file
-loads neither torch nor the models (torch alone takes over a second to import)."""
+"""The command line starts light: ``--help`` imports no subcommand, ``info`` on a BVH or audio file
+loads neither torch nor the models (torch alone takes over a second to import), and ``generate`` writing
+BVH loads none of the glTF mannequin's and the video's libraries (trimesh, matplotlib: a second more)."""
 
 from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
+import soundfile
 
 from ohgesture.cli import COMMANDS, build_parser, chosen_command
+from ohgesture.config import load_config
+from ohgesture.data.preprocess import PreprocessSettings, preprocess
+from ohgesture.data.synthetic import SAMPLE_RATE, synthesize_take, write_corpus
+from ohgesture.motion import read_bvh
+from ohgesture.train import Trainer
+from ohgesture.training_config import TrainConfig
 
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 HEAVY = ("torch", "ohgesture.models", "ohgesture.pipeline")
+WRITERS = ("trimesh", "matplotlib", "pygltflib", "ohgesture.export.gltf_writer", "ohgesture.render.video")
 
 
-def modules_loaded_by(argv: list[str]) -> list[str]:
-    """Which of the heavy modules a fresh interpreter holds after running ``ohgesture ARGV``."""
+def modules_loaded_by(argv: list[str], heavy: tuple[str, ...] = HEAVY) -> list[str]:
+    """Which of the ``heavy`` modules a fresh interpreter holds after running ``ohgesture ARGV``."""
     script = (
         "import sys\n"
         "from ohgesture.cli import main\n"
@@ -22,7 +33,7 @@ def modules_loaded_by(argv: list[str]) -> list[str]:
         f"    main({argv!r})\n"
         "except SystemExit:\n"
         "    pass\n"
-        f"print(' '.join(name for name in {HEAVY!r} if name in sys.modules))\n"
+        f"print(' '.join(name for name in {heavy!r} if name in sys.modules))\n"
     )
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
     return result.stdout.splitlines()[-1].split()
@@ -53,3 +64,26 @@ def test_the_chosen_command_still_parses_and_runs(tmp_path):
     assert result.returncode == 2
     assert result.stderr.startswith("ohgesture info: error: ") and str(missing) in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory):
+    """A tiny OHGesture trained for one step on acoustic features (no speech encoder to load)."""
+    root = tmp_path_factory.mktemp("corpus")
+    write_corpus(root, takes=2, seconds=3, seed=5)
+    cache = tmp_path_factory.mktemp("cache")
+    preprocess("folder", root, cache, PreprocessSettings(fps=15.0, speech_encoder=None, text=False))
+    settings = ["train.steps=1", "train.batch_size=2"]
+    config = load_config(TrainConfig, CONFIGS / "ohgesture_tiny.yaml", settings)
+    out = tmp_path_factory.mktemp("run")
+    Trainer(config, cache, out).fit()
+    return out / "checkpoint"
+
+
+def test_generate_to_bvh_loads_no_gltf_or_video_library(checkpoint, tmp_path):
+    talk, out = tmp_path / "talk.wav", tmp_path / "take.bvh"
+    soundfile.write(talk, synthesize_take(7, seconds=1.5, seed=2).audio, SAMPLE_RATE)
+    argv = ["generate", "--checkpoint", str(checkpoint), "--audio", str(talk), "--steps", "2",
+            "--out", str(out)]
+    assert modules_loaded_by(argv, WRITERS) == []
+    assert read_bvh(out).num_frames == round(1.5 * 15)
