@@ -1,9 +1,11 @@
 """The command line starts light: ``--help`` imports no subcommand, ``info`` on a BVH or audio file
 loads neither torch nor the models (torch alone takes over a second to import), and ``generate`` writing
-BVH loads none of the glTF mannequin's and the video's libraries (trimesh, matplotlib: a second more)."""
+BVH loads none of the glTF mannequin's and the video's libraries (trimesh, matplotlib: a second more).
+Where numba cannot write its own cache folder the CLI gives it a temporary one (librosa fails without)."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -87,3 +89,20 @@ def test_generate_to_bvh_loads_no_gltf_or_video_library(checkpoint, tmp_path):
             "--out", str(out)]
     assert modules_loaded_by(argv, WRITERS) == []
     assert read_bvh(out).num_frames == round(1.5 * 15)
+
+
+def numba_cache_dir_seen(tmp_path: Path, cache_home: Path) -> str:
+    """numba's cache folder (its config, as librosa's functions will use it) after the CLI started."""
+    script = "import ohgesture.cli\nimport numba\nprint(numba.config.CACHE_DIR)\n"
+    env = {key: value for key, value in os.environ.items() if key != "NUMBA_CACHE_DIR"}
+    env.update(XDG_CACHE_HOME=str(cache_home), TMPDIR=str(tmp_path))
+    command = [sys.executable, "-c", script]
+    result = subprocess.run(command, capture_output=True, text=True, check=True, env=env)
+    return result.stdout.splitlines()[-1]
+
+
+def test_numba_caches_in_a_temporary_folder_only_where_its_cache_home_cannot_be_written(tmp_path):
+    blocker = tmp_path / "a file"
+    blocker.write_text("not a folder")
+    assert numba_cache_dir_seen(tmp_path, tmp_path / "home" / ".cache") == ""  # numba's own choice
+    assert numba_cache_dir_seen(tmp_path, blocker / ".cache") == str(tmp_path / f"numba-cache-{os.getuid()}")

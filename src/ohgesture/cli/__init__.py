@@ -29,6 +29,29 @@ from ohgesture import __version__
 from ohgesture.cli.options import OneLineParser
 from ohgesture.errors import OhgestureError
 
+
+def _numba_cache_fallback() -> None:
+    """Point numba at a temporary folder when its own cache folder cannot be written.
+
+    librosa's numba functions are compiled once (about 20 s) and cached beside librosa's sources or,
+    where those are read-only, in ``$XDG_CACHE_HOME/numba`` (``~/.cache/numba``). Where neither can be
+    written (a read-only install and home, as in some containers) importing librosa fails outright
+    ("no locator available"); a temporary folder keeps ``generate`` and ``preprocess`` working. A
+    user's own ``NUMBA_CACHE_DIR`` wins; a writable home is left as numba uses it.
+    """
+    if "NUMBA_CACHE_DIR" in os.environ:
+        return
+    folder = os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "numba")
+    while not os.path.exists(folder) and os.path.dirname(folder) != folder:
+        folder = os.path.dirname(folder)  # the nearest existing folder decides whether numba can create it
+    if not (os.path.isdir(folder) and os.access(folder, os.W_OK)):
+        import tempfile
+
+        os.environ["NUMBA_CACHE_DIR"] = os.path.join(tempfile.gettempdir(), f"numba-cache-{os.getuid()}")
+
+
+_numba_cache_fallback()
+
 # name -> the summary ``--help`` lists (each module's parser states the same; a test keeps them equal)
 COMMANDS = {
     "demo": "synthetic data -> train a tiny model -> generate -> render -> evaluate",
