@@ -22,6 +22,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import soundfile as sf
+from safetensors.numpy import load_file as load_numpy
+from safetensors.numpy import save_file as save_numpy
 
 from ohgesture.atomic import atomic_path, refuse_replacing
 from ohgesture.cli import main
@@ -365,6 +367,15 @@ def truncate(name: str):
     return damage
 
 
+def cut_end(name: str):
+    """The last bytes gone: the header is whole, the data short of what it says."""
+    def damage(copy: Path) -> None:
+        data = (copy / name).read_bytes()
+        (copy / name).write_bytes(data[:-4])
+    damage.__name__ = f"end of {name} cut"
+    return damage
+
+
 def empty(name: str):
     def damage(copy: Path) -> None:
         (copy / name).write_bytes(b"")
@@ -403,17 +414,23 @@ def other_width(config: dict) -> None:
     config["train_config"]["model"]["ohgesture"]["ff"] = 96  # the weights are 64 wide
 
 
+def other_heads(config: dict) -> None:
+    config["train_config"]["model"]["ohgesture"]["heads"] = 2  # every weight keeps its shape
+
+
 def other_joint_count(config: dict) -> None:
     config["dims"]["num_joints"] += 1
 
 
 DAMAGES = [(truncate("model.safetensors"), "model.safetensors"),
+           (cut_end("model.safetensors"), "model.safetensors"),
            (empty("model.safetensors"), "model.safetensors"),
            (garbage("model.safetensors"), "model.safetensors"),
            (truncate("normalizer.safetensors"), "normalizer.safetensors"),
            (missing("normalizer.safetensors"), "normalizer.safetensors"),
            (missing("skeleton.bvh"), "skeleton.bvh"), (edit_config(missing_keys), "fps, clip_frames"),
-           (edit_config(other_width), "do not fit"), (edit_config(other_joint_count), "dims")]
+           (edit_config(other_width), "do not fit"), (edit_config(other_heads), "ohgesture.heads 4 -> 2"),
+           (edit_config(other_joint_count), "dims")]
 
 
 @pytest.mark.parametrize("command", ["generate", "info"])
@@ -426,6 +443,22 @@ def test_a_damaged_checkpoint_is_refused_by_loading_and_by_info(capsys, tmp_path
                                                        "--out", out]
     refused(capsys, argv, broken, problem)
     assert not out.exists()
+
+
+def without_the_model_record(copy: Path) -> None:
+    """The weights as checkpoints wrote them before their header recorded the model they are."""
+    weights = copy / "model.safetensors"
+    save_numpy(load_numpy(weights), weights)
+
+
+def test_info_of_an_older_checkpoint_loads_the_weights_into_the_model(capsys, tmp_path, checkpoint):
+    """Weights without the record are checked as generation checks them: loaded into the model
+    config.json builds."""
+    older = broken_copy(checkpoint, tmp_path, without_the_model_record)
+    assert main(["info", str(older)]) == 0
+    assert "weights: fit config.json (loaded into the model it builds)" in capsys.readouterr().out
+    edit_config(other_width)(older)
+    refused(capsys, ["info", older], older, "weights do not fit config.json")
 
 
 @pytest.mark.parametrize("index", ["{not json", '{"takes": []}'], ids=["garbage", "missing keys"])

@@ -1,31 +1,55 @@
 """The command line starts light: ``--help`` imports no subcommand, and ``info`` on a BVH or audio file
-loads neither torch nor the models (torch alone takes over a second to import)."""
+or a checkpoint loads neither torch nor the models (torch alone takes over a second to import)."""
 
 from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
-from ohgesture.cli import COMMANDS, build_parser, chosen_command
+from ohgesture.cli import COMMANDS, build_parser, chosen_command, main
+from ohgesture.config import load_config
+from ohgesture.data.preprocess import PreprocessSettings, preprocess
+from ohgesture.data.synthetic import write_corpus
+from ohgesture.pipeline import GesturePipeline
+from ohgesture.train import Trainer
+from ohgesture.training_config import TrainConfig
 
 HEAVY = ("torch", "ohgesture.models", "ohgesture.pipeline")
+TINY = Path(__file__).resolve().parents[1] / "configs" / "ohgesture_tiny.yaml"
 
 
 def modules_loaded_by(argv: list[str]) -> list[str]:
-    """Which of the heavy modules a fresh interpreter holds after running ``ohgesture ARGV``."""
+    """Which of the heavy modules a fresh interpreter holds after running ``ohgesture ARGV`` (which must
+    succeed: a refusal could come before anything heavy is needed)."""
     script = (
         "import sys\n"
         "from ohgesture.cli import main\n"
         "try:\n"
-        f"    main({argv!r})\n"
-        "except SystemExit:\n"
-        "    pass\n"
-        f"print(' '.join(name for name in {HEAVY!r} if name in sys.modules))\n"
+        f"    code = main({argv!r})\n"
+        "except SystemExit as stop:\n"
+        "    code = stop.code\n"
+        f"print(code or 0, ' '.join(name for name in {HEAVY!r} if name in sys.modules))\n"
     )
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
-    return result.stdout.splitlines()[-1].split()
+    code, *loaded = result.stdout.splitlines()[-1].split()
+    assert code == "0", result.stderr
+    return loaded
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory) -> Path:
+    """A tiny OHGesture trained for a step on a synthetic corpus, saved as training saves it."""
+    root = tmp_path_factory.mktemp("startup")
+    write_corpus(root / "corpus", takes=4, seconds=3.0, seed=1)
+    preprocess("folder", root / "corpus", root / "cache", PreprocessSettings(fps=15.0, speech_encoder=None,
+                                                                             text=False))
+    config = load_config(TrainConfig, TINY, ["train.steps=1", "train.batch_size=4", "train.warmup_steps=1",
+                                             "data.clip_frames=30"])
+    Trainer(config, root / "cache", root / "run").fit()
+    return root / "run" / "checkpoint"
 
 
 @pytest.mark.parametrize("name", list(COMMANDS))
@@ -44,6 +68,19 @@ def test_help_and_info_on_motion_and_audio_load_no_torch(data_dir):
     assert modules_loaded_by(["--help"]) == []
     assert modules_loaded_by(["info", str(data_dir / "zeggs" / "067_Speech_2_x_1_0_30fps.bvh")]) == []
     assert modules_loaded_by(["info", str(data_dir / "zeggs" / "067_Speech_2_x_1_0.wav")]) == []
+
+
+def test_info_on_a_trained_checkpoint_loads_no_torch(checkpoint):
+    assert modules_loaded_by(["info", str(checkpoint)]) == []
+
+
+def test_info_counts_the_values_of_the_model_the_checkpoint_builds(checkpoint, capsys):
+    """From the weights' header, without torch; here against the model generation builds and loads."""
+    assert main(["info", str(checkpoint)]) == 0
+    summary = dict(line.strip().split(": ", 1) for line in capsys.readouterr().out.splitlines())
+    model = GesturePipeline(checkpoint).model
+    assert summary["parameters"] == f"{sum(value.numel() for value in model.state_dict().values()):,}"
+    assert summary["weights"] == "fit config.json (the model they were saved as)"
 
 
 def test_the_chosen_command_still_parses_and_runs(tmp_path):

@@ -78,33 +78,38 @@ def folder_summary(path: Path) -> dict[str, object]:
             return cache_summary(path, json.loads((path / "index.json").read_text(encoding="utf-8")))
         except (OSError, ValueError, KeyError, TypeError) as error:
             raise InputFileError(path / "index.json", f"is not a cache index ({error!r})") from None
-    from ohgesture.checkpoint import GESTURE_MODEL, load_checkpoint
+    return checkpoint_summary(path)
 
-    if _format(path) != GESTURE_MODEL:  # load_checkpoint names what is wrong, if anything is
-        return {"checkpoint": str(path), "contents": ", ".join(sorted(load_checkpoint(path).config))}
-    from ohgesture.pipeline import GesturePipeline
 
-    pipe = GesturePipeline(path)  # the checks generation runs too: the weights fit the config
-    config = pipe.record
-    parameters = sum(tensor.numel() for tensor in pipe.model.state_dict().values())
+def checkpoint_summary(path: Path) -> dict[str, object]:
+    """A checkpoint, checked as loading checks it but from the tensors' headers, without torch (see
+    :mod:`ohgesture.checkpoint_files`): whether the weights fit config.json is what their header records
+    of the model they were saved as. Weights saved before they recorded it are loaded into the model
+    config.json builds, as generation does."""
+    from ohgesture.checkpoint_files import ARCHITECTURE, GESTURE_MODEL, inspect_checkpoint
+
+    files = inspect_checkpoint(path)
+    config = files.config
+    if config.get("format") != GESTURE_MODEL:
+        return {"checkpoint": str(path), "contents": ", ".join(sorted(config)),
+                "parameters": f"{files.weights.numel:,}"}
+    fit = "fit config.json (the model they were saved as)"
+    if ARCHITECTURE not in files.weights.metadata:
+        from ohgesture.pipeline import GesturePipeline
+
+        GesturePipeline(path)  # the checks generation runs too
+        fit = "fit config.json (loaded into the model it builds)"
     steps = config.get("trained_steps")
     if steps is None:  # checkpoints from before config.json recorded it
+        from ohgesture.checkpoint import load_checkpoint
+
         state = load_checkpoint(path).trainer_state()
         steps = state["step"] if state else None
-    return {"checkpoint": str(path), "model": config["model"], "parameters": f"{parameters:,}",
-            "trained": "unknown" if steps is None else f"{steps} steps",
+    return {"checkpoint": str(path), "model": config["model"], "parameters": f"{files.weights.numel:,}",
+            "weights": fit, "trained": "unknown" if steps is None else f"{steps} steps",
             "fps": f"{config['fps']:g}", "clip": f"{config['clip_frames']} frames",
-            "skeleton": f"{len(config['joints'])} of {pipe.full_skeleton.num_joints} joints generated",
+            "skeleton": f"{len(config['joints'])} of {files.skeleton.num_joints} joints generated",
             "audio": " + ".join(config["audio_features"]) + (" + text" if config["text"] else ""),
             "emotions": ", ".join(config["labels"]["names"]),
             "speakers": ", ".join(f"{i} {name}" for i, name in enumerate(config.get("speakers") or []))
             or "none"}
-
-
-def _format(checkpoint: Path) -> str | None:
-    """The ``format`` of a checkpoint's config.json, None if it cannot be read (loading says why)."""
-    try:
-        config = json.loads((checkpoint / "config.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    return config.get("format") if isinstance(config, dict) else None
