@@ -1,7 +1,8 @@
-"""The command line starts light: ``--help`` imports no subcommand, ``info`` on a BVH or audio file
-loads neither torch nor the models (torch alone takes over a second to import), and ``generate`` writing
-BVH loads none of the glTF mannequin's and the video's libraries (trimesh, matplotlib: a second more).
-Where numba cannot write its own cache folder the CLI gives it a temporary one (librosa fails without)."""
+"""The command line starts light: ``--help`` imports no subcommand, ``info`` on a BVH or audio file or a
+checkpoint loads neither torch nor the models (torch alone takes over a second to import), and
+``generate`` writing BVH loads none of the glTF mannequin's and the video's libraries (trimesh,
+matplotlib: a second more). Where numba cannot write its own cache folder the CLI gives it a temporary
+one (librosa's import fails without)."""
 
 from __future__ import annotations
 
@@ -13,32 +14,49 @@ from pathlib import Path
 import pytest
 import soundfile
 
-from ohgesture.cli import COMMANDS, build_parser, chosen_command
+from ohgesture.cli import COMMANDS, build_parser, chosen_command, main
 from ohgesture.config import load_config
 from ohgesture.data.preprocess import PreprocessSettings, preprocess
 from ohgesture.data.synthetic import SAMPLE_RATE, synthesize_take, write_corpus
 from ohgesture.motion import read_bvh
+from ohgesture.pipeline import GesturePipeline
 from ohgesture.train import Trainer
 from ohgesture.training_config import TrainConfig
 
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 HEAVY = ("torch", "ohgesture.models", "ohgesture.pipeline")
 WRITERS = ("trimesh", "matplotlib", "pygltflib", "ohgesture.export.gltf_writer", "ohgesture.render.video")
+TINY = Path(__file__).resolve().parents[1] / "configs" / "ohgesture_tiny.yaml"
 
 
 def modules_loaded_by(argv: list[str], heavy: tuple[str, ...] = HEAVY) -> list[str]:
-    """Which of the ``heavy`` modules a fresh interpreter holds after running ``ohgesture ARGV``."""
+    """Which of the ``heavy`` modules a fresh interpreter holds after running ``ohgesture ARGV`` (which must
+    succeed: a refusal could come before anything heavy is needed)."""
     script = (
         "import sys\n"
         "from ohgesture.cli import main\n"
         "try:\n"
-        f"    main({argv!r})\n"
-        "except SystemExit:\n"
-        "    pass\n"
-        f"print(' '.join(name for name in {heavy!r} if name in sys.modules))\n"
+        f"    code = main({argv!r})\n"
+        "except SystemExit as stop:\n"
+        "    code = stop.code\n"
+        f"print(code or 0, ' '.join(name for name in {heavy!r} if name in sys.modules))\n"
     )
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True)
-    return result.stdout.splitlines()[-1].split()
+    code, *loaded = result.stdout.splitlines()[-1].split()
+    assert code == "0", result.stderr
+    return loaded
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory) -> Path:
+    """A tiny OHGesture trained for a step on a synthetic corpus, saved as training saves it."""
+    root = tmp_path_factory.mktemp("startup")
+    write_corpus(root / "corpus", takes=4, seconds=3.0, seed=1)
+    preprocess("folder", root / "corpus", root / "cache", PreprocessSettings(fps=15.0, speech_encoder=None,
+                                                                             text=False))
+    config = load_config(TrainConfig, TINY, ["train.steps=1", "train.batch_size=4", "train.warmup_steps=1",
+                                             "data.clip_frames=30"])
+    Trainer(config, root / "cache", root / "run").fit()
+    return root / "run" / "checkpoint"
 
 
 @pytest.mark.parametrize("name", list(COMMANDS))
@@ -59,6 +77,28 @@ def test_help_and_info_on_motion_and_audio_load_no_torch(data_dir):
     assert modules_loaded_by(["info", str(data_dir / "zeggs" / "067_Speech_2_x_1_0.wav")]) == []
 
 
+def test_info_on_a_trained_checkpoint_loads_no_torch(checkpoint):
+    assert modules_loaded_by(["info", str(checkpoint)]) == []
+
+
+def test_info_counts_the_values_of_the_model_the_checkpoint_builds(checkpoint, capsys):
+    """From the weights' header, without torch; here against the model generation builds and loads."""
+    assert main(["info", str(checkpoint)]) == 0
+    summary = dict(line.strip().split(": ", 1) for line in capsys.readouterr().out.splitlines())
+    model = GesturePipeline(checkpoint).model
+    assert summary["parameters"] == f"{sum(value.numel() for value in model.state_dict().values()):,}"
+    assert summary["weights"] == "fit config.json (the model they were saved as)"
+
+
+def test_generate_to_bvh_loads_no_gltf_or_video_library(checkpoint, tmp_path):
+    talk, out = tmp_path / "talk.wav", tmp_path / "take.bvh"
+    soundfile.write(talk, synthesize_take(7, seconds=2.5, seed=2).audio, SAMPLE_RATE)
+    argv = ["generate", "--checkpoint", str(checkpoint), "--audio", str(talk), "--steps", "2",
+            "--out", str(out)]
+    assert modules_loaded_by(argv, WRITERS) == []
+    assert read_bvh(out).num_frames == round(2.5 * 15)
+
+
 def test_the_chosen_command_still_parses_and_runs(tmp_path):
     missing = tmp_path / "missing.bvh"
     result = subprocess.run([sys.executable, "-m", "ohgesture", "info", str(missing)], capture_output=True,
@@ -66,29 +106,6 @@ def test_the_chosen_command_still_parses_and_runs(tmp_path):
     assert result.returncode == 2
     assert result.stderr.startswith("ohgesture info: error: ") and str(missing) in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
-
-
-@pytest.fixture(scope="module")
-def checkpoint(tmp_path_factory):
-    """A tiny OHGesture trained for one step on acoustic features (no speech encoder to load)."""
-    root = tmp_path_factory.mktemp("corpus")
-    write_corpus(root, takes=2, seconds=3, seed=5)
-    cache = tmp_path_factory.mktemp("cache")
-    preprocess("folder", root, cache, PreprocessSettings(fps=15.0, speech_encoder=None, text=False))
-    settings = ["train.steps=1", "train.batch_size=2"]
-    config = load_config(TrainConfig, CONFIGS / "ohgesture_tiny.yaml", settings)
-    out = tmp_path_factory.mktemp("run")
-    Trainer(config, cache, out).fit()
-    return out / "checkpoint"
-
-
-def test_generate_to_bvh_loads_no_gltf_or_video_library(checkpoint, tmp_path):
-    talk, out = tmp_path / "talk.wav", tmp_path / "take.bvh"
-    soundfile.write(talk, synthesize_take(7, seconds=1.5, seed=2).audio, SAMPLE_RATE)
-    argv = ["generate", "--checkpoint", str(checkpoint), "--audio", str(talk), "--steps", "2",
-            "--out", str(out)]
-    assert modules_loaded_by(argv, WRITERS) == []
-    assert read_bvh(out).num_frames == round(1.5 * 15)
 
 
 def numba_cache_dir_seen(tmp_path: Path, cache_home: Path) -> str:
