@@ -77,11 +77,15 @@ def paper_checkpoint(model: str, folder: Path) -> Path:
 
 
 def parse_setting(text: str) -> dict[str, object]:
-    """"default", or "SAMPLER:STEPS[:GUIDANCE]" such as "ddim:25:2"."""
+    """"default", or "SAMPLER:STEPS[:GUIDANCE]" such as "ddim:25:2", either with "/SCHEDULE" after it
+    ("default/sequential", "dpmpp:10/parallel")."""
+    text, _, schedule = text.partition("/")
+    chosen = {"schedule": schedule} if schedule else {}
     if text == "default":
-        return {}
+        return chosen
     sampler, steps, *guidance = text.split(":")
-    return {"sampler": sampler, "steps": int(steps), **({"guidance": float(guidance[0])} if guidance else {})}
+    return {"sampler": sampler, "steps": int(steps), **({"guidance": float(guidance[0])} if guidance else {}),
+            **chosen}
 
 
 def cli_options(setting: dict[str, object]) -> list[str]:
@@ -118,7 +122,8 @@ def row(name: str, label: str, seconds: tuple[float, float], scale: int = 1) -> 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--models", nargs="+", choices=sorted(MODELS), default=["ohgesture", "emog"])
-    parser.add_argument("--settings", nargs="+", default=["default"], help='"default" or SAMPLER:STEPS[:G]')
+    parser.add_argument("--settings", nargs="+", default=["default"],
+                        help='"default" or SAMPLER:STEPS[:G], either with /parallel or /sequential')
     parser.add_argument("--workdir", type=Path, help="keep the checkpoints here between runs")
     parser.add_argument("--ddpm", action="store_true", help="also DDPM 1000 (one clip, scaled)")
     parser.add_argument("--memory", action="store_true", help="also the peak memory of 10 min of speech")

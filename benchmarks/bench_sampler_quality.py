@@ -32,7 +32,7 @@ from common import data_dir, machine_line
 
 from ohgesture.conditioning import Conditioning
 from ohgesture.config import load_config
-from ohgesture.data.normalize import denormalize
+from ohgesture.data.normalize import denormalize, normalize
 from ohgesture.data.preprocess import PreprocessSettings, preprocess
 from ohgesture.data.synthetic import synthesize_take, write_corpus
 from ohgesture.data.windows import Cache, WindowDataset, WindowSettings, motion_windows
@@ -47,7 +47,7 @@ from ohgesture.metrics import (
     train_motion_encoder,
     windows_of,
 )
-from ohgesture.motion import decode
+from ohgesture.motion import decode, encode, subset_motion
 from ohgesture.pipeline import GesturePipeline
 from ohgesture.sampling import sample_clip
 from ohgesture.train import Trainer
@@ -184,10 +184,89 @@ def measure(pipe, speech, encoder, sampler: str, steps: int, seeds: list[int]) -
     return scores(pipe, speech, encoder, generated), seconds / len(seeds)
 
 
+def take_inputs(pipe: GesturePipeline, cache: Cache, takes: list[dict]) -> list[tuple[np.ndarray, None]]:
+    """Each take's normalised audio features (T, Da), as generation reads them."""
+    return [(normalize(cache.read(t, "acoustic", 0, t["frames"]), pipe.statistics, "acoustic"), None)
+            for t in takes]
+
+
+def whole_takes(pipe: GesturePipeline, inputs, schedule: str, sampler: str, steps: int, seed: int,
+                precision: str = "float32") -> list[np.ndarray]:
+    """Raw motion features (T, J, C) of every take, generated whole through the pipeline's ``schedule``."""
+    controls = [{"sampler": sampler, "steps": steps, "seed": seed + i, "precision": precision}
+                for i in range(len(inputs))]
+    motions = pipe.generate_batch(inputs, controls, schedule=schedule)
+    return [encode(subset_motion(m, pipe.skeleton.names), pipe.representation) for m in motions]
+
+
+def take_scores(pipe: GesturePipeline, cache: Cache, takes: list[dict], speech: Speech, encoder,
+                generated: list[list[np.ndarray]]) -> dict[str, float]:
+    """FGD raw and encoded of the seeds' whole takes pooled against the real takes, and the mean timing:
+    BeatAlign of each take against its stroke onsets (synthetic) or speed-onset correlation (ZEGGS)."""
+    real = [cache.read(t, "motion", 0, t["frames"]) for t in takes]
+    flat = lambda takes: np.concatenate([x.reshape(len(x), -1) for x in takes])  # noqa: E731
+    cut = lambda takes: np.concatenate([windows_of(x.reshape(len(x), -1), FGD_WINDOW, 8)  # noqa: E731
+                                        for x in takes])
+    pooled = [take for seed in generated for take in seed]
+    timings = []
+    for seed in generated:
+        moved = [decode(x, pipe.skeleton, pipe.fps, pipe.representation).global_positions() for x in seed]
+        if speech.onsets is not None:
+            timings.append(np.mean([beat_align(onsets, motion_beats(p, pipe.fps), SIGMA)
+                                    for onsets, p in zip(speech.onsets, moved, strict=True)]))
+        else:
+            timings.append(np.mean([speed_onset_correlation(p, pipe.fps, a, SAMPLE_RATE)
+                                    for p, a in zip(moved, speech.audio, strict=True)]))
+    return {"fgd_raw": raw_fgd(flat(real), flat(pooled)), "fgd": fgd(cut(real), cut(pooled), encoder),
+            "timing": float(np.mean(timings))}
+
+
+def schedule_table(pipe: GesturePipeline, cache: Cache, splits: tuple[str, ...], speech: Speech, encoder,
+                   settings: list[str], seeds: list[int]) -> None:
+    """Whole takes through ``generate``'s schedules against sequential DDIM 50 (``settings``:
+    schedule:sampler:steps[:precision])."""
+    takes = [t for split in splits for t in cache.takes(split)]
+    inputs = take_inputs(pipe, cache, takes)
+
+    def run(schedule: str, sampler: str, steps: int, chosen: list[int], precision: str = "float32"
+            ) -> tuple[dict, float]:
+        start = time.perf_counter()
+        generated = [whole_takes(pipe, inputs, schedule, sampler, steps, seed, precision) for seed in chosen]
+        seconds = (time.perf_counter() - start) / len(chosen)
+        return take_scores(pipe, cache, takes, speech, encoder, generated), seconds
+
+    reference, _ = run("sequential", "ddim", 50, seeds)
+    noise_floor, _ = run("sequential", "ddim", 50, [s + 100 for s in seeds])
+    rows = [("sequential DDIM 50", reference, None), ("sequential DDIM 50, other seeds", noise_floor, None)]
+    for text in settings:
+        schedule, sampler, steps, *precision = text.split(":")
+        result, seconds = run(schedule, sampler, int(steps), seeds, *precision)
+        label = f"{schedule} {'DPM-Solver++(2M)' if sampler == 'dpmpp' else sampler.upper()} {steps}"
+        rows.append((" ".join([label, *precision]), result, seconds))
+    print(f"\nwhole takes: {len(takes)} takes, {len(seeds)} seeds")
+    print("| schedule and setting | FGD raw | vs DDIM 50 | FGD encoded | vs DDIM 50 | timing | vs DDIM 50 "
+          "| s / seed |")
+    print("|---|---|---|---|---|---|---|---|")
+    print_rows(rows, reference)
+
+
+def print_rows(rows, reference) -> None:
+    for label, result, seconds in rows:
+        cells = []
+        for key in ("fgd_raw", "fgd", "timing"):
+            change = (result[key] - reference[key]) / abs(reference[key])
+            cells += [f"{result[key]:.4g}", f"{change:+.1%}"]
+        timing_cell = "" if seconds is None else f"{seconds:.2f}"
+        print(f"| {label} | " + " | ".join(cells) + f" | {timing_cell} |", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--settings", nargs="+", default=["ddim:25", "ddim:10", "dpmpp:25", "dpmpp:15",
+    parser.add_argument("--settings", nargs="*", default=["ddim:25", "ddim:10", "dpmpp:25", "dpmpp:15",
                                                           "dpmpp:10", "dpmpp:8", "dpmpp:6"])
+    parser.add_argument("--schedules", nargs="*", default=["sequential:ddim:25", "parallel:ddim:25",
+                                                           "parallel:ddim:50"],
+                        help="whole takes through generate's schedules (schedule:sampler:steps)")
     parser.add_argument("--seeds", type=int, default=8)
     parser.add_argument("--corpora", nargs="+", default=["synthetic", "zeggs"],
                         choices=["synthetic", "zeggs"])
@@ -203,8 +282,12 @@ def main() -> None:
         folder = args.workdir or Path(scratch)
         for corpus in args.corpora:
             setup = synthetic_setup if corpus == "synthetic" else zeggs_setup
-            pipe, _, speech, encoder_dir = setup(folder / corpus, args.fgd_steps)
+            pipe, cache, speech, encoder_dir = setup(folder / corpus, args.fgd_steps)
             encoder = load_motion_encoder(encoder_dir)
+            if not args.settings:
+                schedule_table(pipe, cache, ("val", "test") if corpus == "synthetic" else ("train",), speech,
+                               encoder, args.schedules, seeds)
+                continue
             reference, _ = measure(pipe, speech, encoder, "ddim", 50, seeds)
             noise_floor, _ = measure(pipe, speech, encoder, "ddim", 50, [s + 100 for s in seeds])
             measured = "BeatAlign vs stroke onsets" if speech.onsets else "speed-onset correlation"
@@ -219,13 +302,10 @@ def main() -> None:
                 result, seconds = measure(pipe, speech, encoder, sampler, int(steps), seeds)
                 rows.append((f"{'DPM-Solver++(2M)' if sampler == 'dpmpp' else sampler.upper()} {steps}",
                              result, seconds))
-            for label, result, seconds in rows:
-                cells = []
-                for key in ("fgd_raw", "fgd", "timing"):
-                    change = (result[key] - reference[key]) / abs(reference[key])
-                    cells += [f"{result[key]:.4g}", f"{change:+.1%}"]
-                timing_cell = "" if seconds is None else f"{seconds:.2f}"
-                print(f"| {label} | " + " | ".join(cells) + f" | {timing_cell} |", flush=True)
+            print_rows(rows, reference)
+            if args.schedules:
+                splits = ("val", "test") if corpus == "synthetic" else ("train",)
+                schedule_table(pipe, cache, splits, speech, encoder, args.schedules, seeds)
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import itertools
 import tracemalloc
 from pathlib import Path
 
@@ -118,7 +119,7 @@ def test_speakers_by_name_or_id_reach_the_model(pipe, speech):
     np.testing.assert_array_equal(by_name.rotations, by_id.rotations)
     with model_calls(pipe) as calls:
         pipe(speech, emotion="anger", speaker="1", steps=2)
-    assert {int(cond.speaker) for _, _, cond, _ in calls} == {1}
+    assert {int(speaker) for _, _, cond, _ in calls for speaker in cond.speaker} == {1}
     if pipe.record["model"] == "emog":  # OHGesture has no speaker condition
         assert not np.allclose(by_name.rotations, pipe(speech, emotion="anger", steps=2).rotations)
     with pytest.raises(LabelError, match="ava, ben"):
@@ -134,15 +135,56 @@ def test_output_has_one_frame_per_frame_of_audio_on_the_full_skeleton(pipe, spee
     assert np.isfinite(motion.rotations).all()
 
 
-def test_same_seed_same_motion_and_stream_equals_the_full_call(pipe, speech):
+def test_same_seed_same_motion_and_stream_equals_the_sequential_call(pipe, speech):
     full = pipe(speech, emotion="happiness", steps=4, seed=7)
     again = pipe(speech, emotion="happiness", steps=4, seed=7)
     other = pipe(speech, emotion="happiness", steps=4, seed=8)
+    sequential = pipe(speech, emotion="happiness", steps=4, seed=7, schedule="sequential")
     chunks = list(pipe.stream(speech, emotion="happiness", steps=4, seed=7))
     assert len(chunks) > 1
     assert np.array_equal(full.rotations, again.rotations)
-    assert np.array_equal(np.concatenate([c.rotations for c in chunks]), full.rotations)
+    assert np.array_equal(np.concatenate([c.rotations for c in chunks]), sequential.rotations)
     assert not np.array_equal(full.rotations, other.rotations)
+    assert not np.array_equal(full.rotations, sequential.rotations)
+
+
+def test_the_parallel_schedule_one_clip_at_a_time_is_the_sequential_one(pipe, speech, tmp_path):
+    """Batches of one clip: each the first of its batch, seeded by the finished clips before it, as
+    one after another; so batches of any width hand their last clip on as the sequential schedule does."""
+    take = synthesize_take(0, seconds=3, seed=4, fps=pipe.fps)
+    write_bvh(take.motion, tmp_path / "seed.bvh")
+    options = {"emotion": "anger", "steps": 3, "seed": 2, "guidance": 2.0, "seed_bvh": tmp_path / "seed.bvh"}
+    one = pipe(speech, clips_per_batch=1, **options)
+    sequential = pipe(speech, schedule="sequential", **options)
+    np.testing.assert_array_equal(one.rotations, sequential.rotations)
+    np.testing.assert_array_equal(one.root_positions, sequential.root_positions)
+
+
+def test_parallel_clips_read_the_estimates_of_the_clips_before_them(pipe, speech):
+    """The parallel schedule: all clips of the file in one batch; at every step each clip reads from the
+    clips before it what the sequential schedule reads from their final frames, but from their x0
+    estimates of the step before: OHGesture's seed (the S frames before the clip; the null seed at the
+    first step), EMoG's inpainted overlap (noised to the step, so nearly equal at the last step)."""
+    frames = round(7.3 * pipe.fps)
+    starts = clip_starts(frames, pipe.clip_frames, pipe.overlap)
+    with model_calls(pipe) as calls:
+        motion = pipe(speech, emotion="anger", steps=4, seed=3)
+    assert motion.num_frames == frames and len(calls) == 4
+    assert all(len(x_t) == len(starts) >= 3 for x_t, *_ in calls)  # guidance 1: one row per clip
+    for (*_, estimate), (x_t, _, cond, _) in itertools.pairwise(calls):  # the x0 models' outputs
+        newest = torch.full((frames, *estimate.shape[2:]), torch.nan)  # the clips before k, newest on top
+        for k, start in enumerate(starts):
+            if k and pipe.model.seed_gesture:
+                assert cond.seed_mask[k]
+                seed = newest[start - pipe.seed_frames : start]
+                torch.testing.assert_close(cond.seed[k], seed, rtol=0, atol=0)
+            elif k and x_t is calls[-1][0] and pipe.model.prediction == "x0":  # EMoG's last step: the
+                # overlap's x_t is the estimate before, noised to the last (lowest) noise level
+                shared = starts[k - 1] + pipe.clip_frames - start
+                assert (x_t[k, :shared] - newest[start : start + shared]).abs().max() < 0.1
+            newest[start : start + pipe.clip_frames] = estimate[k]
+    if pipe.model.seed_gesture:
+        assert calls[0][2].seed is None  # no seed pose: the null seed for all at the first step
 
 
 def test_takes_generated_side_by_side_equal_each_take_alone(pipe, speech):
@@ -153,7 +195,7 @@ def test_takes_generated_side_by_side_equal_each_take_alone(pipe, speech):
     controls = [{"emotion": emotion, "seed": seed, "steps": 4, "guidance": 2.0}
                 for emotion, seed in (("happiness", 1), ("anger", 2), ("sadness", 3))]
     with model_calls(pipe) as calls:
-        together = pipe.generate_batch(takes, controls)
+        together = pipe.generate_batch(takes, controls, schedule="sequential")
     # guidance gives two rows per take; the take shorter than a clip is a batch of its own length
     assert max(len(x_t) for x_t, *_ in calls) == 2 * 2
     for (audio, _), options, motion in zip(takes, controls, together, strict=True):
@@ -170,10 +212,10 @@ def test_guidance_steers_away_from_c_null_which_keeps_the_speech(pipe, speech):
     with model_calls(pipe) as calls:
         strong = pipe(speech, emotion="anger", speaker=0, guidance=3.0, steps=2)
     for x_t, _, cond, _ in calls:
-        assert x_t.shape[0] == 2 and torch.equal(x_t[0], x_t[1])
-        assert torch.equal(cond.audio[0], cond.audio[1]) and cond.emotion.tolist() == [2, 2]
-        assert cond.drop_emotion.tolist() == [False, True] and cond.drop_seed.tolist() == [False, True]
-        assert cond.speaker.tolist() == [0, 0]
+        clips = len(x_t) // 2  # the clips side by side, then the same clips under c_null
+        assert torch.equal(x_t[:clips], x_t[clips:]) and torch.equal(cond.audio[:clips], cond.audio[clips:])
+        assert cond.emotion.tolist() == [2] * 2 * clips and cond.speaker.tolist() == [0] * 2 * clips
+        assert cond.drop_emotion.tolist() == cond.drop_seed.tolist() == [False] * clips + [True] * clips
     assert not np.allclose(strong.rotations, pipe(speech, emotion="anger", speaker=0, steps=2).rotations)
 
 

@@ -79,8 +79,8 @@ def pushed(stream: GestureStream, pcm: np.ndarray, sizes) -> list:
     return chunks
 
 
-def test_exact_stream_equals_the_offline_call_however_the_audio_is_pushed(pipe, speech):
-    offline = pipe(speech, **CONTROLS)
+def test_exact_stream_equals_the_sequential_offline_call_however_the_audio_is_pushed(pipe, speech):
+    offline = pipe(speech, schedule="sequential", **CONTROLS)
     rng = np.random.default_rng(0)
     ragged = [0, 1, 1, 7, 0, *rng.integers(0, 9000, 40).tolist(), 16000]
     for sizes in ([len(speech)], [4000], ragged):
@@ -93,9 +93,9 @@ def test_exact_stream_equals_the_offline_call_however_the_audio_is_pushed(pipe, 
         assert np.array_equal(streamed.root_positions, offline.root_positions)
 
 
-def test_exact_stream_equals_the_offline_call_for_emog(emog, speech):
+def test_exact_stream_equals_the_sequential_offline_call_for_emog(emog, speech):
     audio = speech[: 5 * SAMPLE_RATE]
-    offline = emog(audio, **CONTROLS)
+    offline = emog(audio, schedule="sequential", **CONTROLS)
     streamed = concatenate(pushed(GestureStream(emog, **CONTROLS), audio, [1, 0, 3333, 8000]))
     assert np.array_equal(streamed.rotations, offline.rotations)
 
@@ -118,7 +118,7 @@ def test_chunks_arrive_during_the_stream_about_one_clip_behind(pipe, speech):
 def test_int16_pcm_is_the_float_signal_over_32768(pipe, speech):
     pcm = np.clip(np.round(speech * 32768), -32768, 32767).astype(np.int16)
     from_int = concatenate(pushed(GestureStream(pipe, **CONTROLS), pcm, [3000]))
-    offline = pipe(pcm.astype(np.float32) / 32768, **CONTROLS)
+    offline = pipe(pcm.astype(np.float32) / 32768, schedule="sequential", **CONTROLS)
     assert np.array_equal(from_int.rotations, offline.rotations)
 
 

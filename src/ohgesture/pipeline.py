@@ -24,17 +24,18 @@ from __future__ import annotations
 import os
 import warnings
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 import torch
 
 from ohgesture.checkpoint import CheckpointError, load_checkpoint
+from ohgesture.clip_ties import tied_frames
 from ohgesture.conditioning import Conditioning
 from ohgesture.data.compatibility import stale_speech_features
 from ohgesture.data.normalize import denormalize, normalize
-from ohgesture.diffusion import Known, make_schedule
+from ohgesture.diffusion import Known, make_schedule, paste_known
 from ohgesture.diffusion.threshold import DynamicThreshold
 from ohgesture.errors import LabelError, OhgestureError
 from ohgesture.features.audio import SAMPLE_RATE, AcousticSettings, load_audio, motion_frame_count
@@ -47,9 +48,13 @@ from ohgesture.motion.representation import root_state
 from ohgesture.motion.rotations import quat_slerp
 from ohgesture.motion.smoothing import check_cutoff, smooth_rotations
 from ohgesture.motion.subsets import resolve_joints, subset_motion, subset_skeleton
-from ohgesture.sampling import DEFAULT_SAMPLER, DEFAULT_STEPS, sample_clip
+from ohgesture.sampling import DEFAULT_SAMPLER, DEFAULT_STEPS, sample_clip, sample_tied
 
 EMOG_OVERLAP = 4
+SCHEDULES = ("parallel", "sequential")
+PRECISIONS = ("float32", "bfloat16")
+DEFAULT_SCHEDULE = "parallel"
+PARALLEL_CLIPS = 16  # clips denoised side by side: per clip, batches of 16 cost 2x to 5x less on 2 cores
 LOOKAHEAD_FADE = 2  # frames a look-ahead clip fades in from the previous clip's guess (docs/streaming.md)
 
 
@@ -64,6 +69,7 @@ class Request:
     guidance: float
     steps: int
     sampler: str
+    precision: str  # "float32", or "bfloat16": the model under bfloat16 autocast
     seed: int
     seed_features: np.ndarray | None  # (T', J, C) normalised: the seed pose, whose last frames lead in
     reference: np.ndarray | None  # (T, J, C) normalised, the motion to edit
@@ -179,17 +185,48 @@ class GesturePipeline:
 
     # -- generation -------------------------------------------------------------------------------
 
-    def __call__(self, audio, transcript=None, *, smooth: float | None = None, **options) -> Motion:
+    def __call__(self, audio, transcript=None, *, smooth: float | None = None,
+                 schedule: str = DEFAULT_SCHEDULE, clips_per_batch: int = PARALLEL_CLIPS,
+                 **options) -> Motion:
         """Gestures for ``audio`` (a path or 16 kHz samples), as long as the audio, on the full skeleton.
 
-        Takes the options of :meth:`stream` and :meth:`request`; returns the stream's chunks joined.
+        Takes the options of :meth:`stream` and :meth:`request`. ``schedule``: "parallel" denoises the
+        clips side by side, each tied to the current estimates of the ones before it (several times
+        faster on a CPU, docs/PERFORMANCE.md); "sequential" one after another, each seeded by the
+        finished one before: exactly :meth:`stream`'s chunks joined. ``clips_per_batch``: how many
+        clips the parallel schedule denoises at once (memory grows with it; a GPU takes more), the
+        first of each batch seeded by the finished clips before it.
         ``smooth``: a cut-off in Hz for a zero-phase low-pass of the whole motion (``smooth_rotations``;
         it needs the future frames, so :meth:`stream` has no such option); None leaves the motion as sampled.
         """
         if smooth is not None:
             check_cutoff(smooth, self.fps)
-        motion = concatenate(list(self.stream(audio, transcript, **options)))
+        _check_schedule(schedule, clips_per_batch)
+        if schedule == "sequential":
+            motion = concatenate(list(self.stream(audio, transcript, **options)))
+        else:
+            motion = concatenate(list(self._side_by_side(audio, transcript, clips_per_batch, **options)))
         return motion if smooth is None else smooth_rotations(motion, smooth)
+
+    def _side_by_side(self, audio, transcript, width: int, *, asr: bool = False, progress=None,
+                      **controls) -> Iterator[Motion]:
+        """The parallel schedule of a whole file: its features first, then the clips of the exact
+        schedule, ``width`` at a time side by side (:meth:`ClipStream.run_side_by_side`)."""
+        samples, frames, text = self._inputs(audio, transcript, asr)
+        clips = ClipStream(self, self.request(frames, **controls), _rows_of(text), progress, frames)
+        features = StreamedFeatures(self, self.feature_stream())
+        features.push(samples)
+        features.end(frames)
+        yield from clips.run_side_by_side(features, width)
+
+    def _inputs(self, audio, transcript, asr: bool) -> tuple[np.ndarray, int, np.ndarray | None]:
+        """(16 kHz samples, the output's frames, text features (T, Dt) or None) of a call's inputs."""
+        samples = load_audio(audio) if isinstance(audio, str | os.PathLike) else np.asarray(audio, np.float32)
+        frames = motion_frame_count(len(samples), self.fps)
+        if frames < 1:
+            raise OhgestureError("the audio is shorter than one motion frame")
+        words = self._words(samples, transcript, asr)
+        return samples, frames, self.text_features(words, frames)
 
     def stream(
         self, audio, transcript=None, *, asr: bool = False, progress=None, **controls
@@ -201,12 +238,7 @@ class GesturePipeline:
         ``transcript``: a transcript file (TextGrid, JSON, TSV, text); ``asr``: transcribe the speech
         instead; ``progress(done, total)`` after each clip. ``controls``: those of :meth:`request`.
         """
-        samples = load_audio(audio) if isinstance(audio, str | os.PathLike) else np.asarray(audio, np.float32)
-        frames = motion_frame_count(len(samples), self.fps)
-        if frames < 1:
-            raise OhgestureError("the audio is shorter than one motion frame")
-        words = self._words(samples, transcript, asr)
-        text = self.text_features(words, frames)
+        samples, frames, text = self._inputs(audio, transcript, asr)
         clips = ClipStream(self, self.request(frames, **controls), _rows_of(text), progress, frames)
         features = StreamedFeatures(self, self.feature_stream())
         for first in range(0, len(samples), SAMPLE_RATE):
@@ -232,18 +264,24 @@ class GesturePipeline:
         yield from clips.run(PrecomputedFeatures(audio_features))
 
     def generate_batch(
-        self, takes: Sequence[tuple[np.ndarray, np.ndarray | None]], controls: Sequence[dict]
+        self, takes: Sequence[tuple[np.ndarray, np.ndarray | None]], controls: Sequence[dict],
+        schedule: str = DEFAULT_SCHEDULE, clips_per_batch: int = PARALLEL_CLIPS,
     ) -> list[Motion]:
-        """:meth:`stream_features` for several takes at once, their clips denoised side by side.
+        """The motion of several takes from precomputed features, in the ``schedule`` of :meth:`__call__`.
 
         ``takes``: (audio (T, Da), text (T, Dt) or None) of each take, normalised; ``controls``: each
         take's options of :meth:`request` (emotion, seed, ...; steps, sampler, guidance and mix shared).
-        Clip ``k`` of every take is sampled in one batch (batches amortise a forward pass's overhead:
-        per clip, the paper-size EMoG costs 2.5x less in batches of 16 on two cores), so each take's
-        motion is what :meth:`stream_features` gives it alone, up to float rounding.
+        Parallel: each take's clips ``clips_per_batch`` at a time side by side, as :meth:`__call__`
+        gives it. Sequential: clip ``k`` of every take in one batch (batches amortise a forward pass's
+        overhead: per clip, the paper-size EMoG costs 4.9x less in batches of 16 on two cores), so each
+        take's motion is what :meth:`stream_features` gives it alone, up to float rounding.
         """
+        _check_schedule(schedule, clips_per_batch)
         streams = [ClipStream(self, self.request(len(audio), **options), _rows_of(text), None, len(audio))
                    for (audio, text), options in zip(takes, controls, strict=True)]
+        if schedule == "parallel":
+            return [concatenate(list(clips.run_side_by_side(PrecomputedFeatures(audio), clips_per_batch)))
+                    for clips, (audio, _) in zip(streams, takes, strict=True)]
         features = [PrecomputedFeatures(audio) for audio, _ in takes]
         chunks: list[list[Motion]] = [[] for _ in takes]
         while True:
@@ -272,6 +310,7 @@ class GesturePipeline:
         guidance: float = 1.0,
         steps: int = DEFAULT_STEPS,
         sampler: str = DEFAULT_SAMPLER,
+        precision: str = "float32",
         seed: int = 0,
         seed_bvh=None,
         edit_joints=None,
@@ -284,10 +323,14 @@ class GesturePipeline:
         :meth:`speaker_id`; None: the null speaker, which training drops to); ``guidance``: gamma of
         classifier-free guidance (Eq. 1.9, 1 = the conditional model); ``emotion_to`` and ``mix``:
         interpolate between two emotions (mix 1 = ``emotion``); ``steps`` and ``sampler`` ("ddim" or
-        "ddpm"); ``seed``: same seed, same motion; ``seed_bvh``: a motion (BVH path or Motion) whose
+        "ddpm"); ``precision``: "float32", or "bfloat16" (the network under bfloat16 autocast: faster
+        for batches of clips on CPUs with AMX and on GPUs, docs/PERFORMANCE.md); ``seed``: same seed,
+        same motion; ``seed_bvh``: a motion (BVH path or Motion) whose
         end the gestures start from; ``edit_joints`` (names or groups) with ``reference``: regenerate
         only those joints of the reference (needs ``frames``).
         """
+        if precision not in PRECISIONS:
+            raise OhgestureError(f"unknown precision {precision!r}; expected one of {', '.join(PRECISIONS)}")
         trained_steps = len(self.schedule.betas)
         if not 1 <= steps <= trained_steps:
             raise OhgestureError(f"steps must be between 1 and the {trained_steps} the model was trained "
@@ -326,6 +369,7 @@ class GesturePipeline:
             guidance,
             steps,
             sampler,
+            precision,
             seed,
             seed_features,
             reference_features,
@@ -380,48 +424,101 @@ class GesturePipeline:
 
     def _sample_batch(self, jobs: Sequence[ClipJob]) -> np.ndarray:
         """(B, N, J, C) for jobs of one clip length and the same sampler settings, in one batch."""
-        first = jobs[0].request
-        settings = {(j.request.steps, j.request.sampler, j.request.guidance, j.request.mix) for j in jobs}
-        if len(settings) > 1 or len({j.request.emotion_to is None for j in jobs}) > 1:
-            raise OhgestureError("clips sampled in one batch must share steps, sampler, guidance and mix")
+        seeds = [self._seed(job.index, job.start, job.request, job.recent) for job in jobs]
+        cond = self._conditioning(jobs, [tokens for tokens, _ in seeds])
+        known = [self._known(len(job.audio), job.start, job.request, _inpainted(job, values))
+                 for job, (_, values) in zip(jobs, seeds, strict=True)]
+        clip = sample_clip(self.model, cond, len(jobs[0].audio), self.schedule,
+                           known=_stack_known(known, self.device), **self._sampling(jobs))
+        return clip.cpu().numpy()
+
+    def sample_tied(self, jobs: Sequence[ClipJob]) -> np.ndarray:
+        """(B, N, J, C): consecutive clips of one take (of one length) denoised side by side, each
+        reading what it takes from the clips before it from their current x0 estimates at every step
+        (:func:`~ohgesture.sampling.sample_tied`): OHGesture's seed (the frames before the clip),
+        EMoG's inpainted overlap. The first clip reads the finished frames before it (``recent``), as
+        the sequential schedule does; at the first step the tied seeds are the null seed and the tied
+        overlaps free. Each clip draws its noise from the generator of ``(seed, clip)``.
+        """
+        if len(jobs) == 1:
+            return self._sample_batch(jobs)
+        length, device = len(jobs[0].audio), self.device
+        starts = [job.start for job in jobs]
+        first_seed, first_overlap = self._seed(jobs[0].index, jobs[0].start, jobs[0].request, jobs[0].recent)
+        cond = self._conditioning(jobs, [first_seed] + [None] * (len(jobs) - 1))
+        known = [self._known(length, jobs[0].start, jobs[0].request, first_overlap)]
+        static = _stack_known(known + [self._known(length, job.start, job.request, None) for job in jobs[1:]],
+                              device)  # None when nothing is fixed
+        if self.model.seed_gesture:  # the S frames before each clip
+            region = np.array(starts)[:, None] + np.arange(-self.seed_frames, 0)  # (B, S)
+            base = torch.from_numpy(np.stack(
+                [first_seed if first_seed is not None else self._null_seed()]
+                + [self._finished(jobs[0].recent, frames) for frames in region[1:]])).to(device)
+        else:  # the clip's own frames, tied where the clips before cover them
+            region = np.array(starts)[:, None] + np.arange(length)  # (B, N)
+            nothing = torch.zeros((len(jobs), *self._motion_shape(length)), device=device)
+            values, mask = (nothing, nothing) if static is None else (static.values, static.mask)
+        ties = tied_frames(starts, length, region).to(device)
+        given = cond.seed_mask if cond.seed_mask is not None else torch.zeros(len(jobs), dtype=torch.bool,
+                                                                              device=device)
+
+        def tie(previous: torch.Tensor | None) -> tuple[Conditioning, Known | None]:
+            if previous is None:
+                return cond, static
+            if static is not None:  # what the clips will end with: their fixed parts exact
+                previous = paste_known(previous, static)
+            if self.model.seed_gesture:
+                seeded = replace(cond, seed=ties.fill(base, previous), seed_mask=given | ties.tied.any(1))
+                return seeded, static
+            tied = ties.tied[..., None, None]  # (B, N, 1, 1)
+            return cond, Known(ties.fill(values, previous), torch.where(tied, 1.0, mask))
+
+        clips = sample_tied(self.model, tie, length, self.schedule, **self._sampling(jobs))
+        return clips.cpu().numpy()
+
+    def _conditioning(self, jobs: Sequence[ClipJob], seed_tokens: Sequence[np.ndarray | None]
+                      ) -> Conditioning:
+        """The batch's Conditioning; ``seed_tokens`` (S, J, C) or None per job (the null seed)."""
         device = self.device
         stacked = lambda values: torch.from_numpy(np.stack(values)).to(device)  # noqa: E731
-        seeds = [self._seed(job.index, job.start, job.request, job.recent) for job in jobs]
-        seed_tokens = [tokens for tokens, _ in seeds]
-        cond = Conditioning(
+        seeded = any(tokens is not None for tokens in seed_tokens)
+        return Conditioning(
             audio=stacked([np.asarray(job.audio, np.float32) for job in jobs]),
             text=None if jobs[0].text is None else stacked([job.text for job in jobs]),
             emotion=torch.tensor([job.request.emotion for job in jobs], device=device),
             speaker=torch.tensor([job.request.speaker for job in jobs], device=device),
-            seed=None if all(t is None for t in seed_tokens) else stacked(
-                [self._null_seed() if t is None else t for t in seed_tokens]),
-            seed_mask=None if all(t is None for t in seed_tokens) else torch.tensor(
-                [t is not None for t in seed_tokens], device=device),
+            seed=stacked([self._null_seed() if t is None else t for t in seed_tokens]) if seeded else None,
+            seed_mask=torch.tensor([t is not None for t in seed_tokens], device=device) if seeded else None,
         )
-        known = [self._known(len(job.audio), job.start, job.request, _inpainted(job, values))
-                 for job, (_, values) in zip(jobs, seeds, strict=True)]
+
+    def _sampling(self, jobs: Sequence[ClipJob]) -> dict:
+        """The sampler options the jobs share, and one generator per job seeded by ``(seed, clip)``."""
+        first = jobs[0].request
+        settings = {(r.steps, r.sampler, r.guidance, r.mix, r.precision) for r in (j.request for j in jobs)}
+        if len(settings) > 1 or len({j.request.emotion_to is None for j in jobs}) > 1:
+            raise OhgestureError("clips sampled in one batch must share steps, sampler, guidance, mix and "
+                                 "precision")
+        device = self.device
+        targets = [job.request.emotion_to for job in jobs]
         generators = [torch.Generator(device).manual_seed(
             int(np.random.SeedSequence([job.request.seed, job.index]).generate_state(1)[0])) for job in jobs]
-        targets = [job.request.emotion_to for job in jobs]
-        clip = sample_clip(
-            self.model,
-            cond,
-            len(jobs[0].audio),
-            self.schedule,
-            sampler=first.sampler,
-            steps=first.steps,
-            guidance=first.guidance,
-            emotion_to=None if targets[0] is None else torch.tensor(targets, device=device),
-            mix=first.mix,
-            known=_stack_known(known, device),
-            generator=generators,
-            threshold=self.threshold,
-        )
-        return clip.cpu().numpy()
+        return {"sampler": first.sampler, "steps": first.steps, "guidance": first.guidance,
+                "emotion_to": None if targets[0] is None else torch.tensor(targets, device=device),
+                "mix": first.mix, "generator": generators, "threshold": self.threshold,
+                "bf16": first.precision == "bfloat16"}
 
     def _motion_shape(self, frames: int) -> tuple[int, int, int]:
         """(N, J, C) of ``frames`` frames of the model's normalised motion features."""
         return frames, self.skeleton.num_joints, self.statistics["motion_mean"].shape[-1]
+
+    def _finished(self, recent: Recent, frames: np.ndarray) -> np.ndarray:
+        """(F, J, C): the finished features of ``frames`` (numbers in the take), zeros where none is."""
+        values = np.zeros(self._motion_shape(len(frames)), np.float32)
+        if recent.features is not None:
+            index = frames - recent.start
+            held = (index >= 0) & (index < len(recent.features))
+            values[held] = recent.features[index[held]]
+        return values
 
     def _null_seed(self) -> np.ndarray:
         """(S, J, C) zeros: the seed of a clip without one in a batch with seeds (its mask is False)."""
@@ -532,6 +629,25 @@ class ClipStream:
             yield from job.ready
             yield from self.finish(job, self.pipe.sample_clips([job])[0], features)
         yield from self.close(features)
+
+    def run_side_by_side(self, features, width: int) -> Iterator[Motion]:
+        """The exact schedule of ended audio, its clips sampled ``width`` at a time side by side
+        (:meth:`GesturePipeline.sample_tied`), then taken in order as :meth:`run` takes them."""
+        starts, length = self._starts(features)
+        while self.index < len(starts):
+            batch = [self._planned(index, starts[index], length, features)
+                     for index in range(self.index, min(self.index + width, len(starts)))]
+            for values in self.pipe.sample_tied(batch):
+                job = self.next_job(features)
+                yield from job.ready
+                yield from self.finish(job, values, features)
+        yield from self.close(features)
+
+    def _planned(self, index: int, start: int, length: int, features) -> ClipJob:
+        """Clip ``index`` of the exact schedule as a job; its ``recent`` is the frames finished now."""
+        stop = min(start + self.pipe.clip_frames, length)
+        return ClipJob(index, start, features.audio(start, stop), self.text(start, stop), self.request,
+                       self.recent, None, [])
 
     def next_job(self, features) -> ClipJob | None:
         """The next clip to sample if its inputs are there, with the chunks final before it."""
@@ -679,6 +795,13 @@ class StreamedFeatures:
 
     def release(self, before_frame: int) -> None:
         self.stream.release(before_frame)
+
+
+def _check_schedule(schedule: str, clips_per_batch: int) -> None:
+    if schedule not in SCHEDULES:
+        raise OhgestureError(f"unknown schedule {schedule!r}; expected one of {', '.join(SCHEDULES)}")
+    if clips_per_batch < 1:
+        raise OhgestureError(f"clips_per_batch must be at least 1, not {clips_per_batch}")
 
 
 def _rows_of(text: np.ndarray | None):

@@ -17,14 +17,24 @@ All terms come from ONE forward pass over the conditions stacked along the batch
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from functools import reduce
 
 import torch
 from torch import Tensor, nn
 
 from ohgesture.conditioning import Conditioning
-from ohgesture.diffusion import Callback, Known, ModelFn, Schedule, predict_x0, respace, sample, x0_to_eps
+from ohgesture.diffusion import (
+    Callback,
+    Known,
+    KnownFn,
+    ModelFn,
+    Schedule,
+    predict_x0,
+    respace,
+    sample,
+    x0_to_eps,
+)
 from ohgesture.diffusion.noise import Generators
 from ohgesture.diffusion.threshold import DynamicThreshold
 
@@ -108,6 +118,7 @@ def sample_clip(
     generator: Generators = None,
     callback: Callback | None = None,
     threshold: DynamicThreshold | None = None,
+    bf16: bool = False,
 ) -> Tensor:
     """Sample B clips of ``num_frames`` frames under ``cond``: normalised features (B, N, J, C).
 
@@ -117,7 +128,8 @@ def sample_clip(
     ``guidance`` is gamma of Eq. 1.9; ``emotion_to`` (B,) or a scalar id with ``mix`` interpolates from
     ``cond.emotion`` towards it (composition in the module docstring); ``known`` fixes frames or joints
     by inpainting; ``callback(step_index, num_steps, x_t, x0_hat)`` reports progress; ``threshold``
-    dynamically thresholds the x0 estimate of every step (for eps models, see ``diffusion.threshold``).
+    dynamically thresholds the x0 estimate of every step (for eps models, see ``diffusion.threshold``);
+    ``bf16`` runs the model under bfloat16 autocast (its output heads stay float32, as does the sampler).
     The model runs in eval mode under ``torch.inference_mode`` (its mode is restored afterwards), with
     the schedules moved to its device once. ``generator`` (one, or one per clip) lives on the model's
     device; the same generator state gives the same clips, bit for bit.
@@ -125,6 +137,58 @@ def sample_clip(
     if cond.audio.shape[1] != num_frames:
         raise ValueError(f"the condition covers {cond.audio.shape[1]} frames, not num_frames {num_frames}")
     model_fn = weighted_model_fn(model, guidance_terms(cond, guidance, emotion_to, mix))
+    return _run(model, model_fn, known, (cond.batch_size, num_frames), schedule, sampler=sampler,
+                steps=steps, eta=eta, generator=generator, callback=callback, threshold=threshold, bf16=bf16)
+
+
+Tie = Callable[[Tensor | None], tuple[Conditioning, Known | None]]
+"""A batch's condition and known parts for one step, from the previous step's x0 estimate (B, N, J, C)
+(None at the first step)."""
+
+
+def sample_tied(
+    model: nn.Module,
+    tie: Tie,
+    num_frames: int,
+    schedule: Schedule,
+    *,
+    sampler: str = DEFAULT_SAMPLER,
+    steps: int = DEFAULT_STEPS,
+    eta: float = 0.0,
+    guidance: float = 1.0,
+    emotion_to: Tensor | None = None,
+    mix: float | None = None,
+    generator: Generators = None,
+    callback: Callback | None = None,
+    threshold: DynamicThreshold | None = None,
+    bf16: bool = False,
+) -> Tensor:
+    """:func:`sample_clip` for clips denoised side by side whose conditions and known parts are taken
+    from each other's current estimates (a sequence's clips, each seeded by or inpainted to the one
+    before): every step asks ``tie`` for them, given the previous step's x0 estimate of the batch, so
+    the clips agree ever more closely as their estimates converge (a Jacobi iteration on the chain
+    that sampling the clips one after another solves exactly). Other arguments as :func:`sample_clip`.
+    """
+    first, _ = tie(None)
+    if first.audio.shape[1] != num_frames:
+        raise ValueError(f"the condition covers {first.audio.shape[1]} frames, not num_frames {num_frames}")
+    current: list[ModelFn] = []
+
+    def known(previous_x0: Tensor | None) -> Known | None:  # the core calls it first in every step
+        cond, fixed = tie(previous_x0)
+        current[:] = [weighted_model_fn(model, guidance_terms(cond, guidance, emotion_to, mix))]
+        return fixed
+
+    return _run(model, lambda x_t, t: current[0](x_t, t), known, (first.batch_size, num_frames), schedule,
+                sampler=sampler, steps=steps, eta=eta, generator=generator, callback=callback,
+                threshold=threshold, bf16=bf16)
+
+
+def _run(model: nn.Module, model_fn: ModelFn, known: Known | KnownFn | None, size: tuple[int, int],
+         schedule: Schedule, *, sampler: str, steps: int, eta: float, generator: Generators,
+         callback: Callback | None, threshold: DynamicThreshold | None, bf16: bool) -> Tensor:
+    """Run the sampler on ``model_fn`` for ``size`` = (B, N) clips, the model in eval and inference mode
+    (and bfloat16 autocast if ``bf16``)."""
     device = model_device(model)
     prediction = model.prediction
     if threshold is not None:
@@ -132,9 +196,9 @@ def sample_clip(
     was_training = model.training
     model.eval()
     try:
-        with torch.inference_mode():
-            return sample(sampler, model_fn, model_shape(model, cond.batch_size, num_frames),
-                          respace(schedule, steps).to(device), prediction=prediction, eta=eta,
-                          generator=generator, callback=callback, known=known, device=device)
+        with torch.inference_mode(), torch.autocast(device.type, torch.bfloat16, enabled=bf16):
+            return sample(sampler, model_fn, model_shape(model, *size), respace(schedule, steps).to(device),
+                          prediction=prediction, eta=eta, generator=generator, callback=callback,
+                          known=known, device=device)
     finally:
         model.train(was_training)

@@ -9,7 +9,7 @@ from ohgesture.atomic import atomic_path
 from ohgesture.cli.options import COUNT, FINITE, FRACTION, NATURAL, POSITIVE
 from ohgesture.cli.outputs import claim_outputs, progress_bar
 from ohgesture.diffusion.samplers import SAMPLERS
-from ohgesture.pipeline import GesturePipeline
+from ohgesture.pipeline import DEFAULT_SCHEDULE, PRECISIONS, SCHEDULES, GesturePipeline
 from ohgesture.sampling import DEFAULT_SAMPLER, DEFAULT_STEPS
 
 
@@ -33,6 +33,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                         help="dpmpp: DPM-Solver++(2M); ddim; ddpm (stochastic)")
     parser.add_argument("--steps", type=COUNT, default=DEFAULT_STEPS,
                         help="sampling steps (DDPM: 1000 = full chain)")
+    parser.add_argument("--schedule", choices=SCHEDULES, default=DEFAULT_SCHEDULE,
+                        help="parallel: the clips denoised side by side, each tied to the estimates of the "
+                             "ones before (faster); sequential: one after another, as a live stream does")
+    parser.add_argument("--precision", choices=PRECISIONS, default="float32",
+                        help="bfloat16: the network under bfloat16 autocast (faster with the parallel "
+                             "schedule on CPUs with AMX and on GPUs; see docs/PERFORMANCE.md)")
     parser.add_argument("--seed-bvh", type=Path, help="BVH whose last frames lead into the gestures")
     parser.add_argument("--edit-joints", help="joints or groups to regenerate (left_hand, right_hand, "
                                               "hands, arms, or joint names), comma-separated")
@@ -64,8 +70,9 @@ def run(args: argparse.Namespace) -> int:
     with progress_bar("generate", "clip") as progress:
         motion = pipe(args.audio, args.transcript, asr=args.asr, emotion=args.emotion, speaker=args.speaker,
                       emotion_to=args.emotion_to, mix=args.mix, guidance=args.guidance, steps=args.steps,
-                      sampler=args.sampler, seed=args.seed, seed_bvh=args.seed_bvh, edit_joints=edit,
-                      reference=args.reference, smooth=args.smooth, progress=progress)
+                      sampler=args.sampler, precision=args.precision, seed=args.seed, seed_bvh=args.seed_bvh,
+                      edit_joints=edit, reference=args.reference, smooth=args.smooth, schedule=args.schedule,
+                      progress=progress)
     if rig is not None:
         motion = retarget(motion, rig)
     write_motion(motion, args.out)

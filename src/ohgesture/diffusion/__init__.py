@@ -3,11 +3,13 @@ nothing here knows about joints, audio or emotions."""
 
 from ohgesture.diffusion.guidance import (
     Known,
+    KnownFn,
     ModelFn,
     cfg,
     cfg_batched,
     impose_known,
     interpolate,
+    known_at,
     paste_known,
 )
 from ohgesture.diffusion.process import (
@@ -33,6 +35,7 @@ __all__ = [
     "SAMPLERS",
     "Callback",
     "Known",
+    "KnownFn",
     "ModelFn",
     "Prediction",
     "Schedule",
@@ -45,6 +48,7 @@ __all__ = [
     "eps_to_x0",
     "impose_known",
     "interpolate",
+    "known_at",
     "linear_betas",
     "make_schedule",
     "paste_known",

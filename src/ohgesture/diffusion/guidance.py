@@ -77,6 +77,19 @@ class Known:
     mask: Tensor
 
 
+KnownFn = Callable[[Tensor | None], Known | None]
+"""Known parts that follow the sampler's own estimate: called at the start of every step with the
+previous step's x0 estimate (None at the first step), and once more after the last step with its
+estimate for the final paste. Parts of one sample tied to other parts' current estimates (the
+overlapping clips of a sequence denoised side by side) are inpainted this way, the tie tightening as
+the estimates converge; a Known is this with values that never change."""
+
+
+def known_at(known: Known | KnownFn | None, previous_x0: Tensor | None) -> Known | None:
+    """The Known of a step: ``known`` itself, or what the KnownFn gives for the previous estimate."""
+    return known(previous_x0) if callable(known) else known
+
+
 def paste_known(x: Tensor, known: Known) -> Tensor:
     """``x`` with its known entries set exactly to ``known.values``."""
     mask = known.mask.to(x.device).bool()

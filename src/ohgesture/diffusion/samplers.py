@@ -14,7 +14,7 @@ from collections.abc import Callable
 import torch
 from torch import Tensor
 
-from ohgesture.diffusion.guidance import Known, ModelFn, impose_known, paste_known
+from ohgesture.diffusion.guidance import Known, KnownFn, ModelFn, impose_known, known_at, paste_known
 from ohgesture.diffusion.noise import Generators, gaussian, generator_device
 from ohgesture.diffusion.process import (
     Prediction,
@@ -60,7 +60,7 @@ def denoise_loop(
     generator: Generators,
     noise: Tensor | None,
     callback: Callback | None,
-    known: Known | None,
+    known: Known | KnownFn | None,
     clip_x0: float | None,
     device: torch.device | str | None,
 ) -> Tensor:
@@ -71,9 +71,11 @@ def denoise_loop(
     x_t = initial_noise(shape, noise, generator, device)  # (B, ...)
     schedule = schedule.to(x_t.device)
     num_steps = schedule.num_steps
+    x0_hat = None
     for progress, step in enumerate(reversed(range(num_steps))):
-        if known is not None:
-            x_t = impose_known(x_t, known, schedule, step, generator)
+        fixed = known_at(known, x0_hat)
+        if fixed is not None:
+            x_t = impose_known(x_t, fixed, schedule, step, generator)
         t = torch.full((shape[0],), step, dtype=torch.long, device=x_t.device)
         output = model_fn(x_t, schedule.timesteps[t])
         x0_hat = predict_x0(prediction, output, x_t, t, schedule)
@@ -82,7 +84,8 @@ def denoise_loop(
         if callback is not None:
             callback(progress, num_steps, x_t, x0_hat)
         x_t = step_fn(x_t, x0_hat, step, t)
-    return x_t if known is None else paste_known(x_t, known)
+    fixed = known_at(known, x0_hat)
+    return x_t if fixed is None else paste_known(x_t, fixed)
 
 
 def ddpm_sample(
@@ -94,7 +97,7 @@ def ddpm_sample(
     generator: Generators = None,
     noise: Tensor | None = None,
     callback: Callback | None = None,
-    known: Known | None = None,
+    known: Known | KnownFn | None = None,
     clip_x0: float | None = None,
     device: torch.device | str | None = None,
 ) -> Tensor:
@@ -104,7 +107,8 @@ def ddpm_sample(
     (1 - alpha_bar_{t-1}) / (1 - alpha_bar_t) * beta_t: the thesis' Algorithm 4 for x0 models, and
     Algorithm 2 (Eq. 1.6) for eps models, whose x0_hat comes from EMoG Eq. 7.
 
-    ``known`` fixes parts of the sample (inpainting, see ``guidance.Known``); ``clip_x0`` clamps x0_hat
+    ``known`` fixes parts of the sample (inpainting, see ``guidance.Known``; a ``KnownFn`` ties them
+    to the previous step's estimate); ``clip_x0`` clamps x0_hat
     to [-clip_x0, clip_x0]; ``callback(step_index, num_steps, x_t, x0_hat)`` is called once per step,
     ``step_index`` counting 0, 1, ... up.
     """
@@ -147,7 +151,7 @@ def ddim_sample(
     generator: Generators = None,
     noise: Tensor | None = None,
     callback: Callback | None = None,
-    known: Known | None = None,
+    known: Known | KnownFn | None = None,
     clip_x0: float | None = None,
     device: torch.device | str | None = None,
 ) -> Tensor:
@@ -200,7 +204,7 @@ def dpmpp_sample(
     generator: Generators = None,
     noise: Tensor | None = None,
     callback: Callback | None = None,
-    known: Known | None = None,
+    known: Known | KnownFn | None = None,
     clip_x0: float | None = None,
     device: torch.device | str | None = None,
 ) -> Tensor:
@@ -272,7 +276,7 @@ def sample(
     generator: Generators = None,
     noise: Tensor | None = None,
     callback: Callback | None = None,
-    known: Known | None = None,
+    known: Known | KnownFn | None = None,
     clip_x0: float | None = None,
     device: torch.device | str | None = None,
 ) -> Tensor:
