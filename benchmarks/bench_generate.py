@@ -36,7 +36,7 @@ from ohgesture.config import load_config
 from ohgesture.data.preprocess import PreprocessSettings, preprocess
 from ohgesture.data.synthetic import write_corpus
 from ohgesture.features.audio import load_audio
-from ohgesture.pipeline import GesturePipeline, clip_starts
+from ohgesture.pipeline import SCHEDULES, GesturePipeline, clip_starts
 from ohgesture.train import Trainer
 from ohgesture.training_config import TrainConfig
 
@@ -77,13 +77,15 @@ def paper_checkpoint(model: str, folder: Path) -> Path:
 
 
 def parse_setting(text: str) -> dict[str, object]:
-    """"default", or "SAMPLER:STEPS[:GUIDANCE]" such as "ddim:25:2", either with "/SCHEDULE" after it
-    ("default/sequential", "dpmpp:10/parallel")."""
-    text, _, schedule = text.partition("/")
-    chosen = {"schedule": schedule} if schedule else {}
-    if text == "default":
+    """"default", or "SAMPLER:STEPS[:GUIDANCE]" such as "ddim:25:2", each optionally followed by
+    "/SCHEDULE" and "/PRECISION" ("default/sequential", "dpmpp:10/parallel/bfloat16")."""
+    base, *extra = text.split("/")
+    chosen: dict[str, object] = {}
+    for part in extra:
+        chosen["schedule" if part in SCHEDULES else "precision"] = part
+    if base == "default":
         return chosen
-    sampler, steps, *guidance = text.split(":")
+    sampler, steps, *guidance = base.split(":")
     return {"sampler": sampler, "steps": int(steps), **({"guidance": float(guidance[0])} if guidance else {}),
             **chosen}
 
@@ -123,7 +125,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--models", nargs="+", choices=sorted(MODELS), default=["ohgesture", "emog"])
     parser.add_argument("--settings", nargs="+", default=["default"],
-                        help='"default" or SAMPLER:STEPS[:G], either with /parallel or /sequential')
+                        help='"default" or SAMPLER:STEPS[:G], then optionally /parallel or /sequential '
+                             'and /float32 or /bfloat16')
     parser.add_argument("--workdir", type=Path, help="keep the checkpoints here between runs")
     parser.add_argument("--ddpm", action="store_true", help="also DDPM 1000 (one clip, scaled)")
     parser.add_argument("--memory", action="store_true", help="also the peak memory of 10 min of speech")

@@ -206,6 +206,23 @@ def test_takes_generated_side_by_side_equal_each_take_alone(pipe, speech):
     assert not np.allclose(together[1].rotations, together[0].rotations[: together[1].num_frames])
 
 
+def test_bfloat16_stays_near_float32_and_auto_takes_it_where_it_was_measured_faster(pipe, speech):
+    """``precision``: bfloat16 autocast changes the motion a little; "auto" is bfloat16 for batches of 4
+    clips or more of a model that gains from it on a CPU with AMX (this speech makes 4 clips), else
+    float32."""
+    assert len(clip_starts(round(7.3 * pipe.fps), pipe.clip_frames, pipe.overlap)) == 4
+    single = pipe(speech, emotion="anger", steps=3, precision="float32")
+    half = pipe(speech, emotion="anger", steps=3, precision="bfloat16")
+    auto = pipe(speech, emotion="anger", steps=3)
+    assert not np.array_equal(single.rotations, half.rotations)
+    assert np.abs(np.sum(single.rotations * half.rotations, -1)).mean() > 0.99
+    amx = bool(getattr(torch.cpu, "_is_amx_tile_supported", lambda: False)())
+    expected = half if pipe.model.cpu_bf16_gain and amx else single
+    np.testing.assert_array_equal(auto.rotations, expected.rotations)
+    with pytest.raises(OhgestureError, match="precision"):
+        pipe(speech, precision="float16")
+
+
 def test_guidance_steers_away_from_c_null_which_keeps_the_speech(pipe, speech):
     """Eq. 1.9: gamma G(c) + (1 - gamma) G(c_null), c_null = [null seed, null emotion, a, v]: the model's
     two branches in one batch, the second with seed and emotion dropped and the same speech."""

@@ -21,6 +21,7 @@ full call, and the same seed gives the same motion bit for bit.
 
 from __future__ import annotations
 
+import functools
 import os
 import warnings
 from collections.abc import Iterator, Sequence
@@ -52,7 +53,8 @@ from ohgesture.sampling import DEFAULT_SAMPLER, DEFAULT_STEPS, sample_clip, samp
 
 EMOG_OVERLAP = 4
 SCHEDULES = ("parallel", "sequential")
-PRECISIONS = ("float32", "bfloat16")
+PRECISIONS = ("auto", "float32", "bfloat16")
+AUTO_BF16_CLIPS = 4  # "auto" precision: bfloat16 from batches of this many clips (smaller ones gain nothing)
 DEFAULT_SCHEDULE = "parallel"
 PARALLEL_CLIPS = 16  # clips denoised side by side: per clip, batches of 16 cost 2x to 5x less on 2 cores
 LOOKAHEAD_FADE = 2  # frames a look-ahead clip fades in from the previous clip's guess (docs/streaming.md)
@@ -69,7 +71,7 @@ class Request:
     guidance: float
     steps: int
     sampler: str
-    precision: str  # "float32", or "bfloat16": the model under bfloat16 autocast
+    precision: str  # "auto", "float32", or "bfloat16": the model under bfloat16 autocast
     seed: int
     seed_features: np.ndarray | None  # (T', J, C) normalised: the seed pose, whose last frames lead in
     reference: np.ndarray | None  # (T, J, C) normalised, the motion to edit
@@ -310,7 +312,7 @@ class GesturePipeline:
         guidance: float = 1.0,
         steps: int = DEFAULT_STEPS,
         sampler: str = DEFAULT_SAMPLER,
-        precision: str = "float32",
+        precision: str = "auto",
         seed: int = 0,
         seed_bvh=None,
         edit_joints=None,
@@ -323,8 +325,9 @@ class GesturePipeline:
         :meth:`speaker_id`; None: the null speaker, which training drops to); ``guidance``: gamma of
         classifier-free guidance (Eq. 1.9, 1 = the conditional model); ``emotion_to`` and ``mix``:
         interpolate between two emotions (mix 1 = ``emotion``); ``steps`` and ``sampler`` ("ddim" or
-        "ddpm"); ``precision``: "float32", or "bfloat16" (the network under bfloat16 autocast: faster
-        for batches of clips on CPUs with AMX and on GPUs, docs/PERFORMANCE.md); ``seed``: same seed,
+        "ddpm"); ``precision``: "float32", "bfloat16" (the network under bfloat16 autocast), or "auto":
+        bfloat16 where it was measured faster, batches of 4 clips or more of a model that gains from
+        it on a CPU with AMX (OHGesture, 1.9x; docs/schedules.md), else float32; ``seed``: same seed,
         same motion; ``seed_bvh``: a motion (BVH path or Motion) whose
         end the gestures start from; ``edit_joints`` (names or groups) with ``reference``: regenerate
         only those joints of the reference (needs ``frames``).
@@ -505,7 +508,14 @@ class GesturePipeline:
         return {"sampler": first.sampler, "steps": first.steps, "guidance": first.guidance,
                 "emotion_to": None if targets[0] is None else torch.tensor(targets, device=device),
                 "mix": first.mix, "generator": generators, "threshold": self.threshold,
-                "bf16": first.precision == "bfloat16"}
+                "bf16": self._bf16(first.precision, len(jobs))}
+
+    def _bf16(self, precision: str, clips: int) -> bool:
+        """Whether a batch of ``clips`` runs under bfloat16 autocast (see :meth:`request`)."""
+        if precision != "auto":
+            return precision == "bfloat16"
+        gains = self.device.type == "cpu" and self.model.cpu_bf16_gain and _cpu_has_amx()
+        return gains and clips >= AUTO_BF16_CLIPS
 
     def _motion_shape(self, frames: int) -> tuple[int, int, int]:
         """(N, J, C) of ``frames`` frames of the model's normalised motion features."""
@@ -795,6 +805,13 @@ class StreamedFeatures:
 
     def release(self, before_frame: int) -> None:
         self.stream.release(before_frame)
+
+
+@functools.cache
+def _cpu_has_amx() -> bool:
+    """Whether this CPU has AMX tiles, which bfloat16 matrix products run on (torch's own probe)."""
+    probe = getattr(torch.cpu, "_is_amx_tile_supported", None)
+    return bool(probe is not None and probe())
 
 
 def _check_schedule(schedule: str, clips_per_batch: int) -> None:

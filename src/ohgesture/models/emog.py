@@ -164,6 +164,8 @@ class EMoG(nn.Module):
     """
 
     seed_gesture: ClassVar[bool] = False  # seed poses are inpainted at sampling time, not a condition
+    # bfloat16 autocast on a CPU with AMX: 1.7x slower at every batch size (benchmarks/bench_batching.py)
+    cpu_bf16_gain: ClassVar[bool] = False
 
     def __init__(
         self,

@@ -92,6 +92,8 @@ class OHGesture(nn.Module):
 
     prediction: ClassVar[Literal["x0", "eps"]] = "x0"
     seed_gesture: ClassVar[bool] = True  # the frames before the clip are a condition (EMoG inpaints them)
+    # bfloat16 autocast on a CPU with AMX: 1.9x faster in batches of 16 (benchmarks/bench_batching.py)
+    cpu_bf16_gain: ClassVar[bool] = True
 
     def __init__(
         self,
