@@ -501,3 +501,29 @@ def test_one_generator_per_row_draws_each_row_as_if_alone():
         torch.testing.assert_close(row, torch.randn((4, 2), generator=torch.Generator().manual_seed(seed)))
     with pytest.raises(ValueError, match="2 generators for a batch of 3"):
         gaussian((3, 4), generators[:2], "cpu")
+
+
+@pytest.mark.parametrize("sampler", ["ddim", "dpmpp"])
+def test_a_known_function_ties_one_row_to_the_other_rows_estimate(sampler: str) -> None:
+    """A KnownFn gets the previous step's x0 estimate (None at the first step; the last step's for the
+    final paste): here row 1's first 2 frames follow row 0's frames 4-5, so the result has them equal."""
+    base = make_schedule("cosine", 1000)
+    schedule = respace(base, 10)
+    seen: list[Tensor | None] = []
+    mask = torch.zeros(2, 6, 3, 4)
+    mask[1, :2] = 1.0
+
+    def tie(previous: Tensor | None) -> Known | None:
+        seen.append(previous)
+        if previous is None:
+            return None
+        values = torch.zeros(2, 6, 3, 4)
+        values[1, :2] = previous[0, 4:6]
+        return Known(values, mask)
+
+    x = sample(sampler, independent_denoiser(base, "x0"), (2, 6, 3, 4), schedule, prediction="x0", known=tie,
+               generator=seeded(3))
+    assert seen[0] is None and all(p is not None for p in seen[1:])
+    assert len(seen) == schedule.num_steps + 1
+    torch.testing.assert_close(x[1, :2], seen[-1][0, 4:6], rtol=0, atol=0)
+    assert not torch.equal(x[1, 2:4], x[0, 4:6])  # the untied frames stay the row's own
