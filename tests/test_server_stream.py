@@ -1,8 +1,8 @@
 """The live stream ``WS /v1/stream`` of a real server process, with a real WebSocket client.
 
-Streamed frames are the frames ``POST /v1/generate`` gives for the same speech and seed (mode
-``exact``), every frame once and in order. Each kind of bad input ends only its own stream, with an
-error message and a 4xxx close, and a new stream works after it.
+Streamed frames are the frames ``POST /v1/generate`` gives for the same speech and seed with
+``schedule=sequential`` (mode ``exact``), every frame once and in order. Each kind of bad input ends
+only its own stream, with an error message and a 4xxx close, and a new stream works after it.
 """
 
 from __future__ import annotations
@@ -68,7 +68,8 @@ def test_streamed_frames_are_the_offline_frames_each_once_in_order(server):
     assert [m["start"] for m in motion] == list(np.cumsum([0] + [m["count"] for m in motion[:-1]]))
     assert all(m["count"] == len(m["rotations"]) == len(m["root"]) and m["fps"] == 15.0 for m in motion)
     with server.client() as client:
-        fields = {"emotion": "happiness", "steps": "3", "seed": "4", "format": "json"}
+        fields = {"emotion": "happiness", "steps": "3", "seed": "4", "format": "json",
+                  "schedule": "sequential"}
         offline = client.post("/v1/generate", files={"audio": ("a.wav", wav)},
                               data=fields).json()
     rotations = np.concatenate([m["rotations"] for m in motion])  # (T, J, 4)

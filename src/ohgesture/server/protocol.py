@@ -52,10 +52,13 @@ class Controls(BaseModel):
 
 
 class GenerateFields(Controls):
-    """The fields of ``POST /v1/generate``: the controls, and ``smooth`` (a low-pass cut-off in Hz,
-    which needs the whole motion, so a stream has none)."""
+    """The fields of ``POST /v1/generate``: the controls, ``smooth`` (a low-pass cut-off in Hz, which
+    needs the whole motion, so a stream has none), ``schedule`` (a stream is always sequential:
+    "sequential" gives a stream's frames) and ``precision`` (a stream's single clips run float32)."""
 
     smooth: float | None = Field(None, gt=0)
+    schedule: Literal["parallel", "sequential"] = "parallel"
+    precision: Literal["auto", "float32", "bfloat16"] = "auto"
 
 
 class StartMessage(Controls):
