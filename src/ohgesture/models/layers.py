@@ -108,9 +108,10 @@ class RotarySelfAttention(nn.Module):
     def forward(self, x: Tensor, mask: Tensor | None = None) -> Tensor:
         """x (B, L, W), mask broadcastable to (B, H, L, L) with True = may attend."""
         batch, length, width = x.shape
-        q, k, v = self.qkv(x).view(batch, length, 3, self.heads, width // self.heads).permute(2, 0, 3, 1, 4)
-        cos, sin = frame_rotation(length, width // self.heads, x.device, q.dtype)
-        q, k = rotate(q, cos, sin), rotate(k, cos, sin)  # (B, H, L, W/H)
+        qkv = self.qkv(x).view(batch, length, 3, self.heads, width // self.heads).permute(2, 0, 3, 1, 4)
+        cos, sin = frame_rotation(length, width // self.heads, x.device, qkv.dtype)
+        q, k = rotate(qkv[:2], cos, sin)  # (B, H, L, W/H) each: queries and keys in one pass
+        v = qkv[2]
         dropout = self.dropout if self.training else 0.0
         attended = functional.scaled_dot_product_attention(q, k, v, attn_mask=mask, dropout_p=dropout)
         return self.out(attended.transpose(1, 2).reshape(batch, length, width))
