@@ -20,12 +20,15 @@ CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 SR, FPS, TAKE_SECONDS, TRAIN_FRACTION = 16000, 20.0, 5.0, 0.8
 STEPS = 1000  # the config's own length: 82 s of training on a quiet 2-core machine (docs/PERFORMANCE.md),
 # about 2 minutes for the whole test; 22 minutes on the loaded machine it was measured on
-# Thresholds from the measured runs (docs/quality.md). This model, generating with seeds 0, 1, 2, gave an
-# acceleration ratio of 0.56, 0.69, 0.58, an own-speech correlation of 0.95, 0.79, 1.13 times the true
-# motion's (0.239), and own minus other (BEAT 2_scott_0_1_1) of 0.19, 0.21, 0.30.
+# Thresholds from the measured runs (docs/quality.md). This model, generating with seeds 0, 1, 2 in
+# generate's default (parallel) schedule, gave an acceleration ratio of 0.87, 1.15, 0.82, an own-speech
+# correlation of 0.70, 1.35, 1.00 times the true motion's (0.239), and own minus other (BEAT
+# 2_scott_0_1_1) of 0.10, 0.45, 0.21; one seed spreads too far for a threshold, so the timing measures
+# are the means over the three seeds (1.01x and 0.25; the sequential schedule: 1.07x and 0.30).
+SEEDS = (0, 1, 2)
 MAX_ACCELERATION_RATIO = 1.3  # mean acceleration within 1.3x of the true motion's (issue 17's target)
 MIN_ACCELERATION_RATIO = 0.4  # and not a figure that hardly moves
-MIN_OWN_VS_TRUTH = 0.6  # issue 17 asks 0.8 of the mean over seeds; one seed spreads down to 0.79
+MIN_OWN_VS_TRUTH = 0.6  # issue 17 asks 0.8 of the mean over seeds
 MIN_OWN_MINUS_OTHER = 0.1  # the speed follows its own speech's onsets more than other speech's
 
 
@@ -58,14 +61,17 @@ def test_held_out_zeggs_speech_gets_smooth_gestures_on_its_own_onsets(data_dir, 
                  "--out", str(cache), "--fps", "20", "--speech-encoder", "none", "--no-text"]) == 0
     assert main(["train", "--config", str(CONFIGS / "ohgesture_tiny.yaml"), "--data", str(cache),
                  "--out", str(run), "--max-steps", str(STEPS)]) == 0
-    assert main(["generate", "--checkpoint", str(run / "checkpoint"), "--audio", str(speech),
-                 "--out", str(out)]) == 0
-    generated = read_bvh(out).global_positions()
     truth = resample(held, FPS).global_positions()
     audio = load_audio(speech)
     other = load_audio(data_dir / "beat" / "2_scott_0_1_1.wav")[: len(audio)]
-    ratio = mean_acceleration(generated, FPS) / mean_acceleration(truth, FPS)
-    own = speed_onset_correlation(generated, FPS, audio, SR)
-    assert MIN_ACCELERATION_RATIO < ratio < MAX_ACCELERATION_RATIO
-    assert own > MIN_OWN_VS_TRUTH * speed_onset_correlation(truth, FPS, audio, SR)
-    assert own - speed_onset_correlation(generated, FPS, other, SR) > MIN_OWN_MINUS_OTHER
+    own, minus_other = [], []
+    for seed in SEEDS:
+        assert main(["generate", "--checkpoint", str(run / "checkpoint"), "--audio", str(speech),
+                     "--out", str(out), "--seed", str(seed), "--force"]) == 0
+        generated = read_bvh(out).global_positions()
+        ratio = mean_acceleration(generated, FPS) / mean_acceleration(truth, FPS)
+        assert MIN_ACCELERATION_RATIO < ratio < MAX_ACCELERATION_RATIO, (seed, ratio)
+        own.append(speed_onset_correlation(generated, FPS, audio, SR))
+        minus_other.append(own[-1] - speed_onset_correlation(generated, FPS, other, SR))
+    assert np.mean(own) > MIN_OWN_VS_TRUTH * speed_onset_correlation(truth, FPS, audio, SR), own
+    assert np.mean(minus_other) > MIN_OWN_MINUS_OTHER, minus_other
