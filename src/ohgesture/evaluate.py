@@ -52,7 +52,8 @@ SYSTEMS = ("model", "ground_truth", "mean_pose", "random_clip", "noise")
 
 
 TAKES_PER_BATCH = 16
-"""Takes whose clips are denoised side by side (memory grows with it; speed gains little past 16)."""
+"""Takes generated per group, between progress reports (each take's clips are denoised side by side in
+the pipeline's parallel schedule)."""
 
 
 def evaluate(
@@ -115,7 +116,7 @@ def generate_features(
     pipe: GesturePipeline, cache: Cache, takes: list[dict], steps: int, guidance: float, seed: int
 ) -> list[np.ndarray]:
     """The model's raw motion features (T, J, C) for cached takes' speech, each in its take's emotion
-    and with seed ``seed + i`` for the i-th; their clips are denoised in batches across the takes."""
+    and with seed ``seed + i`` for the i-th, in ``generate``'s default (parallel) schedule."""
     inputs, controls = [], []
     for index, take in enumerate(takes):
         names = pipe.record["audio_features"]
