@@ -647,9 +647,8 @@ class ClipStream:
         while self.index < len(starts):
             batch = [self._planned(index, starts[index], length, features)
                      for index in range(self.index, min(self.index + width, len(starts)))]
-            for values in self.pipe.sample_tied(batch):
-                job = self.next_job(features)
-                yield from job.ready
+            for job, values in zip(batch, self.pipe.sample_tied(batch), strict=True):
+                yield from self._ready_before(job.start)
                 yield from self.finish(job, values, features)
         yield from self.close(features)
 
@@ -664,13 +663,19 @@ class ClipStream:
         if self.finished or (clip := self._next_clip(features)) is None:
             return None
         start, audio = clip
-        ready = []
-        if self.previous is not None and self.lookahead is None and self.emitted < start:
-            ready.append(self._rest_of_previous(start - self.previous_start))  # only frames after blend
-            self.emitted = start
+        ready = self._ready_before(start)
         shared = None if self.lookahead is None else self.index * self.hop - start  # handed out already
         text = self.text(start, start + len(audio))
         return ClipJob(self.index, start, audio, text, self.request, self.recent, shared, ready)
+
+    def _ready_before(self, start: int) -> list[Motion]:
+        """Exact mode: the previous clip's frames not yet handed out before ``start``, the next clip's
+        first frame (the frames after it are blended with that clip)."""
+        if self.previous is None or self.lookahead is not None or self.emitted >= start:
+            return []
+        chunk = self._rest_of_previous(start - self.previous_start)
+        self.emitted = start
+        return [chunk]
 
     def close(self, features) -> Iterator[Motion]:
         """After the last clip of ended audio: the rest of it (exact mode)."""
