@@ -8,12 +8,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import torch
+from torch import nn
 from torch.nn import functional
 
 from ohgesture.conditioning import Conditioning
 from ohgesture.diffusion import cfg, cfg_batched, make_schedule, q_sample
 from ohgesture.errors import ConfigError
+from ohgesture.models.adaln import attend
 from ohgesture.models.emog import EMOTION_INTEGRATIONS, PREDICTIONS, EMoG, EMoGConfig, hidden_audio
+from ohgesture.models.precision import bfloat16_copy
 
 JOINTS, CHANNELS, AUDIO, EMOTIONS, SPEAKERS = 5, 6, 10, 3, 2
 TINY = EMoGConfig(
@@ -313,6 +316,54 @@ def test_under_bf16_autocast_the_output_and_the_losses_stay_float32(prediction: 
     for part in ("mse", "rec", "loss"):
         assert mixed[part].dtype == torch.float32
         torch.testing.assert_close(mixed[part], exact[part], rtol=0.02, atol=0)
+
+
+@torch.no_grad()
+def test_the_bfloat16_copy_holds_its_trunk_in_bfloat16_and_stays_near_float32(model: EMoG):
+    """models.precision: the copy's trunk (joint, temporal and fusion Transformers) holds bfloat16
+    weights, the embeddings, the classifier and the output head float32; its output is float32 and
+    within 2 % of the float32 model's (bf16 keeps 3 significant digits), for full and short clips;
+    the float32 model, which is trained and saved, is left as it was."""
+    before = {name: value.clone() for name, value in model.state_dict().items()}
+    half = bfloat16_copy(model)
+    for name, parameter in half.named_parameters():
+        in_trunk = name.split(".")[0] in EMoG.bfloat16_trunk
+        assert parameter.dtype == (torch.bfloat16 if in_trunk else torch.float32), name
+        assert not parameter.requires_grad
+    for frames in (12, 7):
+        x, cond = batch(8, frames)
+        exact, rounded = model(x, steps(8), cond), half(x, steps(8), cond)
+        assert rounded.dtype == torch.float32
+        assert 0 < ((rounded - exact).norm() / exact.norm()).item() < 0.02
+    for name, value in model.state_dict().items():
+        assert value.dtype == torch.float32 and torch.equal(value, before[name]), name
+    assert all(parameter.requires_grad for parameter in model.parameters())
+
+
+@pytest.mark.parametrize("training", [True, False])
+@pytest.mark.parametrize("key_width", [32, 8])
+def test_attend_computes_what_torchs_multihead_attention_does(key_width: int, training: bool):
+    """adaln.attend on the weights of an nn.MultiheadAttention equals the module's own forward, for
+    self-attention (one projection of q, k, v) and cross-attention over narrower keys, with keys hidden
+    per sample or per query; in training mode (torch's general path) and eval mode (its fast path)."""
+    torch.manual_seed(0)
+    attention = nn.MultiheadAttention(32, 4, kdim=key_width, vdim=key_width, batch_first=True)
+    attention.train(training)
+    query = torch.randn(3, 9, 32)
+    context = query if key_width == 32 else torch.randn(3, 6, key_width)
+    padded = torch.zeros(3, context.shape[1], dtype=torch.bool)
+    padded[1, -2:] = True
+    per_query = torch.rand(3, 9, context.shape[1]) < 0.4
+    per_query[..., 0] = False  # every query keeps a key
+    with torch.inference_mode(not training):
+        for hidden in (None, padded, per_query):
+            if hidden is not None and hidden.ndim == 3:
+                expected = attention(query, context, context, attn_mask=hidden.repeat_interleave(4, dim=0),
+                                     need_weights=False)[0]
+            else:
+                expected = attention(query, context, context, key_padding_mask=hidden, need_weights=False)[0]
+            torch.testing.assert_close(attend(attention, query, context, hidden), expected,
+                                       rtol=1e-5, atol=1e-6)
 
 
 def fit(model: EMoG, x0: torch.Tensor, cond: Conditioning, steps: int, lr: float) -> list[dict[str, float]]:

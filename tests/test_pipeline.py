@@ -57,13 +57,16 @@ def speech():
 
 @contextlib.contextmanager
 def model_calls(pipe: GesturePipeline):
-    """Every forward of the pipeline's real model: (x_t, t, cond, output), observed by a torch hook."""
+    """Every forward of the pipeline's real networks (the float32 model and its bfloat16 copy, where it
+    has one): (x_t, t, cond, output), observed by torch hooks."""
     calls = []
-    handle = pipe.model.register_forward_hook(lambda module, args, output: calls.append((*args, output)))
+    handles = [network.register_forward_hook(lambda module, args, output: calls.append((*args, output)))
+               for network in {pipe.model, pipe.bfloat16_model}]
     try:
         yield calls
     finally:
-        handle.remove()
+        for handle in handles:
+            handle.remove()
 
 
 def test_clip_starts_cover_every_frame_and_the_last_clip_ends_with_the_audio():
@@ -207,9 +210,10 @@ def test_takes_generated_side_by_side_equal_each_take_alone(pipe, speech):
 
 
 def test_bfloat16_stays_near_float32_and_auto_takes_it_where_it_was_measured_faster(pipe, speech):
-    """``precision``: bfloat16 autocast changes the motion a little; "auto" is bfloat16 for batches of 4
-    clips or more of a model that gains from it on a CPU with AMX (this speech makes 4 clips), else
-    float32."""
+    """``precision``: bfloat16 (OHGesture under autocast, EMoG on a copy with a bfloat16 trunk) changes
+    the motion a little; "auto" is bfloat16 for batches of 4 clips or more of a model that gains from
+    it on a CPU with AMX (this speech makes 4 clips), else float32 (batches of 2). The pipeline's model
+    keeps its float32 weights."""
     assert len(clip_starts(round(7.3 * pipe.fps), pipe.clip_frames, pipe.overlap)) == 4
     single = pipe(speech, emotion="anger", steps=3, precision="float32")
     half = pipe(speech, emotion="anger", steps=3, precision="bfloat16")
@@ -219,6 +223,12 @@ def test_bfloat16_stays_near_float32_and_auto_takes_it_where_it_was_measured_fas
     amx = bool(getattr(torch.cpu, "_is_amx_tile_supported", lambda: False)())
     expected = half if pipe.model.cpu_bf16_gain and amx else single
     np.testing.assert_array_equal(auto.rotations, expected.rotations)
+    pairs = {"emotion": "anger", "steps": 3, "clips_per_batch": 2}
+    np.testing.assert_array_equal(pipe(speech, **pairs).rotations,
+                                  pipe(speech, precision="float32", **pairs).rotations)
+    assert {parameter.dtype for parameter in pipe.model.parameters()} == {torch.float32}
+    trunk_types = {parameter.dtype for parameter in pipe.bfloat16_model.parameters()}
+    assert trunk_types == ({torch.bfloat16, torch.float32} if pipe.model.bfloat16_trunk else {torch.float32})
     with pytest.raises(OhgestureError, match="precision"):
         pipe(speech, precision="float16")
 

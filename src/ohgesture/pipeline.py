@@ -43,6 +43,7 @@ from ohgesture.features.audio import SAMPLE_RATE, AcousticSettings, load_audio, 
 from ohgesture.features.incremental import AcousticStream, FeatureStream, SpeechStream, WindowedStream
 from ohgesture.features.labels import LabelSet
 from ohgesture.features.text import Word, read_transcript, text_features
+from ohgesture.models.precision import bfloat16_copy
 from ohgesture.models.registry import build_model
 from ohgesture.motion import Motion, Representation, decode, encode, expand_motion, read_bvh, resample
 from ohgesture.motion.representation import root_state
@@ -71,7 +72,7 @@ class Request:
     guidance: float
     steps: int
     sampler: str
-    precision: str  # "auto", "float32", or "bfloat16": the model under bfloat16 autocast
+    precision: str  # "auto", "float32", or "bfloat16" (GesturePipeline.request)
     seed: int
     seed_features: np.ndarray | None  # (T', J, C) normalised: the seed pose, whose last frames lead in
     reference: np.ndarray | None  # (T, J, C) normalised, the motion to edit
@@ -325,9 +326,10 @@ class GesturePipeline:
         :meth:`speaker_id`; None: the null speaker, which training drops to); ``guidance``: gamma of
         classifier-free guidance (Eq. 1.9, 1 = the conditional model); ``emotion_to`` and ``mix``:
         interpolate between two emotions (mix 1 = ``emotion``); ``steps`` and ``sampler`` ("ddim" or
-        "ddpm"); ``precision``: "float32", "bfloat16" (the network under bfloat16 autocast), or "auto":
-        bfloat16 where it was measured faster, batches of 4 clips or more of a model that gains from
-        it on a CPU with AMX (OHGesture, 1.9x; docs/schedules.md), else float32; ``seed``: same seed,
+        "ddpm"); ``precision``: "float32", "bfloat16" (OHGesture under bfloat16 autocast, EMoG with
+        its trunk's weights in bfloat16), or "auto": bfloat16 where it was measured faster, batches of
+        4 clips or more on a CPU with AMX (OHGesture 1.9x, EMoG 2.6x in batches of 16;
+        docs/schedules.md), else float32; ``seed``: same seed,
         same motion; ``seed_bvh``: a motion (BVH path or Motion) whose
         end the gestures start from; ``edit_joints`` (names or groups) with ``reference``: regenerate
         only those joints of the reference (needs ``frames``).
@@ -431,8 +433,9 @@ class GesturePipeline:
         cond = self._conditioning(jobs, [tokens for tokens, _ in seeds])
         known = [self._known(len(job.audio), job.start, job.request, _inpainted(job, values))
                  for job, (_, values) in zip(jobs, seeds, strict=True)]
-        clip = sample_clip(self.model, cond, len(jobs[0].audio), self.schedule,
-                           known=_stack_known(known, self.device), **self._sampling(jobs))
+        network, options = self._sampling(jobs)
+        clip = sample_clip(network, cond, len(jobs[0].audio), self.schedule,
+                           known=_stack_known(known, self.device), **options)
         return clip.cpu().numpy()
 
     def sample_tied(self, jobs: Sequence[ClipJob]) -> np.ndarray:
@@ -476,7 +479,8 @@ class GesturePipeline:
             tied = ties.tied[..., None, None]  # (B, N, 1, 1)
             return cond, Known(ties.fill(values, previous), torch.where(tied, 1.0, mask))
 
-        clips = sample_tied(self.model, tie, length, self.schedule, **self._sampling(jobs))
+        network, options = self._sampling(jobs)
+        clips = sample_tied(network, tie, length, self.schedule, **options)
         return clips.cpu().numpy()
 
     def _conditioning(self, jobs: Sequence[ClipJob], seed_tokens: Sequence[np.ndarray | None]
@@ -494,8 +498,9 @@ class GesturePipeline:
             seed_mask=torch.tensor([t is not None for t in seed_tokens], device=device) if seeded else None,
         )
 
-    def _sampling(self, jobs: Sequence[ClipJob]) -> dict:
-        """The sampler options the jobs share, and one generator per job seeded by ``(seed, clip)``."""
+    def _sampling(self, jobs: Sequence[ClipJob]) -> tuple[torch.nn.Module, dict]:
+        """The network the jobs run on, and the sampler options they share, with one generator per job
+        seeded by ``(seed, clip)``."""
         first = jobs[0].request
         settings = {(r.steps, r.sampler, r.guidance, r.mix, r.precision) for r in (j.request for j in jobs)}
         if len(settings) > 1 or len({j.request.emotion_to is None for j in jobs}) > 1:
@@ -505,13 +510,29 @@ class GesturePipeline:
         targets = [job.request.emotion_to for job in jobs]
         generators = [torch.Generator(device).manual_seed(
             int(np.random.SeedSequence([job.request.seed, job.index]).generate_state(1)[0])) for job in jobs]
-        return {"sampler": first.sampler, "steps": first.steps, "guidance": first.guidance,
-                "emotion_to": None if targets[0] is None else torch.tensor(targets, device=device),
-                "mix": first.mix, "generator": generators, "threshold": self.threshold,
-                "bf16": self._bf16(first.precision, len(jobs))}
+        network, autocast = self._network(first.precision, len(jobs))
+        return network, {"sampler": first.sampler, "steps": first.steps, "guidance": first.guidance,
+                         "emotion_to": None if targets[0] is None else torch.tensor(targets, device=device),
+                         "mix": first.mix, "generator": generators, "threshold": self.threshold,
+                         "bf16": autocast}
+
+    def _network(self, precision: str, clips: int) -> tuple[torch.nn.Module, bool]:
+        """The network a batch of ``clips`` runs on, and whether under bfloat16 autocast: the float32
+        model, or in bfloat16 (see :meth:`request`) the :attr:`bfloat16_model`, which for OHGesture is
+        the model itself under autocast."""
+        if not self._bf16(precision, clips):
+            return self.model, False
+        return self.bfloat16_model, not self.model.bfloat16_trunk
+
+    @functools.cached_property
+    def bfloat16_model(self) -> torch.nn.Module:
+        """The network bfloat16 batches run on, made on first use: for a model that names a trunk
+        (EMoG) a copy whose trunk holds bfloat16 weights, cast once (under autocast its float32 weights
+        were recast at every call, 1.7x slower than float32); else the model itself, under autocast."""
+        return bfloat16_copy(self.model) if self.model.bfloat16_trunk else self.model
 
     def _bf16(self, precision: str, clips: int) -> bool:
-        """Whether a batch of ``clips`` runs under bfloat16 autocast (see :meth:`request`)."""
+        """Whether a batch of ``clips`` runs in bfloat16 (see :meth:`request`)."""
         if precision != "auto":
             return precision == "bfloat16"
         gains = self.device.type == "cpu" and self.model.cpu_bf16_gain and _cpu_has_amx()

@@ -12,6 +12,7 @@ from collections.abc import Callable, Sequence
 from functools import partial
 
 from torch import Tensor, nn
+from torch.nn import functional
 
 
 def zero_linear(in_features: int, out_features: int) -> nn.Linear:
@@ -57,12 +58,32 @@ class GatedResidual(nn.Module):
 def attend(
     attention: nn.MultiheadAttention, query: Tensor, context: Tensor, hidden: Tensor | None
 ) -> Tensor:
-    """Multi-head attention of ``query`` (B, N, D) over ``context`` (B, M, Dk). ``hidden`` is True where
-    a key is hidden: (B, M) for keys hidden from every query (padding), or (B, N, M) per query."""
-    if hidden is not None and hidden.ndim == 3:
-        per_head = hidden.repeat_interleave(attention.num_heads, dim=0)  # (B * heads, N, M)
-        return attention(query, context, context, attn_mask=per_head, need_weights=False)[0]
-    return attention(query, context, context, key_padding_mask=hidden, need_weights=False)[0]
+    """Multi-head attention of ``query`` (B, N, D) over ``context`` (B, M, Dk) with the weights of
+    ``attention``. ``hidden`` is True where a key is hidden: (B, M) for keys hidden from every query
+    (padding), or (B, N, M) per query.
+
+    The same computation as ``attention(query, context, context)``, batch first throughout on
+    ``scaled_dot_product_attention``: the module's own forward turns a cross-attention (and any
+    attention outside its inference fast path) sequence-first and projects the transposed tensors,
+    which copies them, and in bfloat16 copies the weights once per frame."""
+    heads, dim = attention.num_heads, attention.embed_dim
+    batch, length, _ = query.shape
+    if attention.in_proj_weight is not None and query is context:  # self-attention: one product
+        qkv = functional.linear(query, attention.in_proj_weight, attention.in_proj_bias)  # (B, N, 3D)
+        q, k, v = qkv.view(batch, length, 3, heads, dim // heads).permute(2, 0, 3, 1, 4)
+    else:
+        q_bias, k_bias, v_bias = attention.in_proj_bias.chunk(3)
+        weights = (attention.in_proj_weight.chunk(3) if attention.in_proj_weight is not None else
+                   (attention.q_proj_weight, attention.k_proj_weight, attention.v_proj_weight))
+        q, k, v = (functional.linear(x, w, b).unflatten(-1, (heads, dim // heads)).transpose(1, 2)
+                   for x, w, b in zip((query, context, context), weights, (q_bias, k_bias, v_bias),
+                                      strict=True))  # (B, H, L, D/H) each
+    visible = None
+    if hidden is not None and hidden.any():
+        visible = ~(hidden[:, None, None] if hidden.ndim == 2 else hidden[:, None])  # (B, 1, N | 1, M)
+    dropout = attention.dropout if attention.training else 0.0
+    attended = functional.scaled_dot_product_attention(q, k, v, attn_mask=visible, dropout_p=dropout)
+    return attention.out_proj(attended.transpose(1, 2).reshape(batch, length, dim))
 
 
 class AdaLNFusionBlock(nn.Module):

@@ -134,7 +134,7 @@ class JointAwareTransformer(nn.Module):
         token = self.correlation_token.expand(x.shape[0], -1, -1)  # (B, 1, D)
         tokens = torch.cat([token, self.embed(joints)], dim=1)  # (B, 1 + J, D)
         positions = torch.arange(tokens.shape[1], device=x.device)
-        return self.encoder(tokens + sinusoidal(positions, tokens.shape[-1]))[:, 0]
+        return self.encoder(tokens + sinusoidal(positions, tokens.shape[-1]).to(tokens.dtype))[:, 0]
 
 
 class TemporalAwareTransformer(nn.Module):
@@ -149,7 +149,7 @@ class TemporalAwareTransformer(nn.Module):
 
     def forward(self, x: Tensor, padding: Tensor) -> Tensor:  # (B, N, J, C), (B, N) True where invalid
         frames = self.embed(x.flatten(2)) + self.positions[: x.shape[1]]
-        return self.encoder(frames, src_key_padding_mask=padding)
+        return self.encoder(frames, src_key_padding_mask=padding if padding.any() else None)
 
 
 class EMoG(nn.Module):
@@ -164,8 +164,12 @@ class EMoG(nn.Module):
     """
 
     seed_gesture: ClassVar[bool] = False  # seed poses are inpainted at sampling time, not a condition
-    # bfloat16 autocast on a CPU with AMX: 1.7x slower at every batch size (benchmarks/bench_batching.py)
-    cpu_bf16_gain: ClassVar[bool] = False
+    # bfloat16 on a CPU with AMX, the trunk's weights held in bfloat16 (``models.precision``): 2.6x
+    # faster than float32 in batches of 16, 1.2x faster than autocast (benchmarks/bench_batching.py)
+    cpu_bf16_gain: ClassVar[bool] = True
+    # the bulk of the computation, which a bfloat16 copy holds in bfloat16; the embeddings, the emotion
+    # classifier (its argmax) and the output head stay float32, and ``forward`` casts at the boundary
+    bfloat16_trunk: ClassVar[tuple[str, ...]] = ("joints", "correlation", "frames", "fusion")
 
     def __init__(
         self,
@@ -224,6 +228,8 @@ class EMoG(nn.Module):
         context = self.timestep(t) + self.speaker(cond.speaker)  # (B, W): the AdaLN condition
         if self.config.emotion_integration == "adaln":
             context = context + emotion
+        trunk = self.frames.embed.weight.dtype  # bfloat16 in a copy made for fast sampling
+        x, context, emotion, speech = (value.to(trunk) for value in (x, context, emotion, speech))
         h = self.frames(x, padding) + self.correlation(self.joints(x))[:, None]  # (B, N', W)
         h = self.fused(h, context, emotion, self.timed(speech), padding)
         output = full_precision(self.output_head, h, context)  # (B, N', J*C), float32 under autocast

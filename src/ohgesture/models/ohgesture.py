@@ -94,6 +94,7 @@ class OHGesture(nn.Module):
     seed_gesture: ClassVar[bool] = True  # the frames before the clip are a condition (EMoG inpaints them)
     # bfloat16 autocast on a CPU with AMX: 1.9x faster in batches of 16 (benchmarks/bench_batching.py)
     cpu_bf16_gain: ClassVar[bool] = True
+    bfloat16_trunk: ClassVar[tuple[str, ...]] = ()  # none held in bfloat16: autocast (models/precision.py)
 
     def __init__(
         self,
