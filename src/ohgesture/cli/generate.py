@@ -37,8 +37,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                         help="parallel: the clips denoised side by side, each tied to the estimates of the "
                              "ones before (faster); sequential: one after another, as a live stream does")
     parser.add_argument("--precision", choices=PRECISIONS, default="auto",
-                        help="bfloat16: the network under bfloat16 autocast; auto: bfloat16 where it was "
-                             "measured faster (OHGesture's batches on a CPU with AMX), else float32")
+                        help="bfloat16: the network in bfloat16 (OHGesture under autocast, EMoG with "
+                             "its trunk's weights in bfloat16); auto: bfloat16 where it was measured "
+                             "faster (batches of 4 clips or more on a CPU with AMX), else float32")
     parser.add_argument("--seed-bvh", type=Path, help="BVH whose last frames lead into the gestures")
     parser.add_argument("--edit-joints", help="joints or groups to regenerate (left_hand, right_hand, "
                                               "hands, arms, or joint names), comma-separated")
