@@ -1,8 +1,9 @@
 """The command line starts light: ``--help`` imports no subcommand, ``info`` on a BVH or audio file or a
 checkpoint loads neither torch nor the models (torch alone takes over a second to import), and
 ``generate`` writing BVH loads none of the glTF mannequin's and the video's libraries (trimesh,
-matplotlib: a second more). Where numba cannot write its own cache folder the CLI gives it a temporary
-one (librosa's import fails without)."""
+matplotlib: a second more), nor librosa and numba (the speech features do without them: 2 s more).
+Where numba cannot write its own cache folder the CLI gives it a temporary one (librosa's import fails
+without; ``evaluate`` uses it)."""
 
 from __future__ import annotations
 
@@ -25,6 +26,7 @@ from ohgesture.training_config import TrainConfig
 
 HEAVY = ("torch", "ohgesture.models", "ohgesture.pipeline")
 WRITERS = ("trimesh", "matplotlib", "pygltflib", "ohgesture.export.gltf_writer", "ohgesture.render.video")
+ANALYSIS = ("librosa", "numba", "scipy.signal")  # the speech features need none of them (2 s of start-up)
 TINY = Path(__file__).resolve().parents[1] / "configs" / "ohgesture_tiny.yaml"
 
 
@@ -90,12 +92,12 @@ def test_info_counts_the_values_of_the_model_the_checkpoint_builds(checkpoint, c
     assert summary["weights"] == "fit config.json (the model they were saved as)"
 
 
-def test_generate_to_bvh_loads_no_gltf_or_video_library(checkpoint, tmp_path):
+def test_generate_to_bvh_loads_no_gltf_video_or_audio_analysis_library(checkpoint, tmp_path):
     talk, out = tmp_path / "talk.wav", tmp_path / "take.bvh"
     soundfile.write(talk, synthesize_take(7, seconds=2.5, seed=2).audio, SAMPLE_RATE)
     argv = ["generate", "--checkpoint", str(checkpoint), "--audio", str(talk), "--steps", "2",
             "--out", str(out)]
-    assert modules_loaded_by(argv, WRITERS) == []
+    assert modules_loaded_by(argv, WRITERS + ANALYSIS) == []
     assert read_bvh(out).num_frames == round(2.5 * 15)
 
 

@@ -36,7 +36,7 @@ def _numba_cache_fallback() -> None:
     librosa's numba functions are compiled once (about 20 s) and cached beside librosa's sources or,
     where those are read-only, in ``$XDG_CACHE_HOME/numba`` (``~/.cache/numba``). Where neither can be
     written (a read-only install and home, as in some containers) importing librosa fails outright
-    ("no locator available"); a temporary folder keeps ``generate`` and ``preprocess`` working. A
+    ("no locator available"); a temporary folder keeps ``evaluate`` (BeatAlign's onsets) working. A
     user's own ``NUMBA_CACHE_DIR`` wins; a writable home is left as numba uses it.
     """
     if "NUMBA_CACHE_DIR" in os.environ:

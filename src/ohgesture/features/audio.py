@@ -2,25 +2,26 @@
 
 Loading goes through libsndfile (``soundfile``: WAV of any width, FLAC, OGG, MP3) and soxr resampling.
 Acoustic features follow DiffuseStyleGesture+ (GENEA 2023): log-mel, MFCC, prosody (energy, delta
-energy, pitch, delta pitch) and onsets, computed on a 100 Hz analysis grid and then taken at the motion
-frames: frame ``k`` is centred at time ``k / fps``, and there are exactly as many frames as the motion has.
+energy, pitch, delta pitch) and onsets (the analyses are :mod:`ohgesture.features.spectral`),
+computed on a 100 Hz analysis grid and then taken at the motion frames: frame ``k`` is centred at time
+``k / fps``, and there are exactly as many frames as the motion has.
 """
 
 from __future__ import annotations
 
+import functools
 import os
 import struct
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-import librosa
 import numpy as np
 import soundfile as sf
 import soxr
-from scipy.ndimage import minimum_filter1d
 
 from ohgesture.errors import AudioError, ConfigError
+from ohgesture.features import spectral
 from ohgesture.features.cache import FeatureCache
 
 SAMPLE_RATE = 16000
@@ -220,26 +221,21 @@ def _prosody(
 ) -> np.ndarray:
     """``(T, 4)``: energy (dBFS), its delta (dB/s), pitch (Hz, 0 when unvoiced), its delta (Hz/s).
 
-    Pitch is YIN (de Cheveigné and Kawahara 2002; ``librosa.yin``), about 50x faster than pYIN on a
+    Pitch is YIN (de Cheveigné and Kawahara 2002; :func:`spectral.yin`), about 50x faster than pYIN on a
     minute of speech. YIN has no voicing decision, so frames within ``voicing_range_db`` of the loudest
     frame and above ``silence_dbfs`` count as voiced. Pitch is taken at the nearest analysis frame so
     that 0 keeps meaning unvoiced; its delta is 0 where a frame or a neighbour is unvoiced.
     """
-    f0 = librosa.yin(
-        audio,
-        fmin=settings.pitch_min_hz,
-        fmax=settings.pitch_max_hz,
-        sr=settings.sample_rate,
-        frame_length=settings.n_fft,
-        hop_length=settings.hop_length,
-    )[: len(rms_db)]
+    f0 = spectral.yin(audio, settings.pitch_min_hz, settings.pitch_max_hz, settings.sample_rate,
+                      settings.n_fft, settings.hop_length)[: len(rms_db)]
     voiced = rms_db > max(rms_db.max() - settings.voicing_range_db, settings.silence_dbfs)
     pitch_fine = np.where(voiced, f0, 0.0)
     rate = settings.analysis_rate_hz
     nearest = np.minimum(np.round(np.arange(num_frames) * rate / fps).astype(int), len(pitch_fine) - 1)
     pitch = pitch_fine[nearest]  # (T,)
     energy = interpolate_frames(rms_db[:, None], rate, fps, num_frames)[:, 0]  # (T,)
-    steady = minimum_filter1d(pitch > 0, size=3, mode="nearest")
+    voiced_frame = np.pad(pitch > 0, 1, mode="edge")
+    steady = voiced_frame[:-2] & voiced_frame[1:-1] & voiced_frame[2:]  # the frame and both neighbours
     return np.stack([energy, _delta(energy, fps), pitch, np.where(steady, _delta(pitch, fps), 0.0)], axis=1)
 
 
@@ -247,37 +243,42 @@ def _onsets(log_mel: np.ndarray, fps: float, num_frames: int, settings: Acoustic
     """``(T, 2)``: onset strength (spectral flux of the log-mel), max-pooled over each motion frame so
     that narrow peaks survive, and a 1/0 flag on the frame nearest each detected onset."""
     sr, hop = settings.sample_rate, settings.hop_length
-    # n_fft tells librosa how far the centred frames are shifted; its default (2048) would delay onsets.
-    envelope = librosa.onset.onset_strength(S=log_mel, sr=sr, hop_length=hop, n_fft=settings.n_fft)  # (N,)
+    envelope = spectral.onset_strength(log_mel, settings.n_fft, hop)  # (N,)
     owner = np.round(np.arange(len(envelope)) * fps / settings.analysis_rate_hz).astype(int)
     inside = owner < num_frames
     strength = np.zeros(num_frames)
     np.maximum.at(strength, owner[inside], envelope[inside])
-    onset_times = librosa.onset.onset_detect(onset_envelope=envelope, sr=sr, hop_length=hop, units="time")
+    onset_times = spectral.onset_frames(envelope, sr, hop) * hop / sr
     onset_frames = np.round(onset_times * fps).astype(int)
     flags = np.zeros(num_frames)
     flags[onset_frames[onset_frames < num_frames]] = 1.0
     return np.stack([strength, flags], axis=1)
 
 
+@functools.lru_cache(maxsize=4)
+def _mel_filterbank(sr: int, n_fft: int, n_mels: int) -> np.ndarray:
+    """The filterbank of :func:`spectral.mel_filterbank`, made once per setting (every window uses it)."""
+    return spectral.mel_filterbank(sr, n_fft, n_mels)
+
+
 def _compute_acoustic(
     audio: np.ndarray, fps: float, num_frames: int, settings: AcousticSettings
 ) -> np.ndarray:
     sr, rate = settings.sample_rate, settings.analysis_rate_hz
-    power = np.abs(librosa.stft(audio, n_fft=settings.n_fft, hop_length=settings.hop_length)) ** 2  # (F, N)
-    mel_power = librosa.feature.melspectrogram(S=power, sr=sr, n_mels=settings.mel_bands)
+    power = spectral.stft_power(audio, settings.n_fft, settings.hop_length)  # (F, N)
+    mel_power = _mel_filterbank(sr, settings.n_fft, settings.mel_bands) @ power  # (M, N)
     # Absolute dB (not relative to the clip's maximum), so levels compare across clips.
-    log_mel = librosa.power_to_db(mel_power, ref=1.0, amin=1e-10, top_db=None)  # (M, N)
+    log_mel = spectral.power_to_db(mel_power, amin=1e-10)  # (M, N)
     groups = []
     if settings.n_mels:
         groups.append(interpolate_frames(log_mel.T, rate, fps, num_frames))
     if settings.n_mfcc:
-        mfcc = librosa.feature.mfcc(S=log_mel, n_mfcc=settings.n_mfcc)  # (n_mfcc, N)
+        mfcc = spectral.mfcc(log_mel, settings.n_mfcc)  # (n_mfcc, N)
         groups.append(interpolate_frames(mfcc.T, rate, fps, num_frames))
     if settings.prosody:
         # From the samples, not the Hann-windowed STFT, which would read 4.3 dB low.
-        rms = librosa.feature.rms(y=audio, frame_length=settings.n_fft, hop_length=settings.hop_length)[0]
-        rms_db = librosa.amplitude_to_db(rms, ref=1.0, amin=1e-5, top_db=None)
+        rms = spectral.frame_rms(audio, settings.n_fft, settings.hop_length)  # (N,)
+        rms_db = spectral.power_to_db(rms**2, amin=1e-10)
         groups.append(_prosody(audio, rms_db, fps, num_frames, settings))
     if settings.onsets:
         groups.append(_onsets(log_mel, fps, num_frames, settings))
