@@ -328,7 +328,7 @@ class GesturePipeline:
         interpolate between two emotions (mix 1 = ``emotion``); ``steps`` and ``sampler`` ("ddim" or
         "ddpm"); ``precision``: "float32", "bfloat16" (OHGesture under bfloat16 autocast, EMoG with
         its trunk's weights in bfloat16), or "auto": bfloat16 where it was measured faster, batches of
-        4 clips or more on a CPU with AMX (OHGesture 1.9x, EMoG 2.6x in batches of 16;
+        4 clips or more on a CPU with AMX (OHGesture 1.9x, EMoG 2x in batches of 16;
         docs/schedules.md), else float32; ``seed``: same seed,
         same motion; ``seed_bvh``: a motion (BVH path or Motion) whose
         end the gestures start from; ``edit_joints`` (names or groups) with ``reference``: regenerate

@@ -164,8 +164,8 @@ class EMoG(nn.Module):
     """
 
     seed_gesture: ClassVar[bool] = False  # seed poses are inpainted at sampling time, not a condition
-    # bfloat16 on a CPU with AMX, the trunk's weights held in bfloat16 (``models.precision``): 2.6x
-    # faster than float32 in batches of 16, 1.2x faster than autocast (benchmarks/bench_batching.py)
+    # bfloat16 on a CPU with AMX, the trunk's weights held in bfloat16 (``models.precision``): 2x
+    # faster than float32 in batches of 4 to 16, and faster than autocast (benchmarks/bench_batching.py)
     cpu_bf16_gain: ClassVar[bool] = True
     # the bulk of the computation, which a bfloat16 copy holds in bfloat16; the embeddings, the emotion
     # classifier (its argmax) and the output head stay float32, and ``forward`` casts at the boundary
