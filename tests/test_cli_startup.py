@@ -73,6 +73,13 @@ def test_the_command_is_the_first_argument_that_is_not_an_option():
     assert chosen_command(["nonsense", "info"]) is None
 
 
+def test_the_parsers_sampler_names_are_the_diffusion_cores():
+    from ohgesture.diffusion import SAMPLERS
+    from ohgesture.generation_options import SAMPLERS as OFFERED
+
+    assert OFFERED == SAMPLERS
+
+
 def test_help_and_info_on_motion_and_audio_load_no_torch(data_dir):
     assert modules_loaded_by(["--help"]) == []
     assert modules_loaded_by(["info", str(data_dir / "zeggs" / "067_Speech_2_x_1_0_30fps.bvh")]) == []
@@ -99,6 +106,32 @@ def test_generate_to_bvh_loads_no_gltf_video_or_audio_analysis_library(checkpoin
             "--out", str(out)]
     assert modules_loaded_by(argv, WRITERS + ANALYSIS) == []
     assert read_bvh(out).num_frames == round(2.5 * 15)
+
+
+@pytest.fixture(scope="module")
+def whisper_checkpoint(tmp_path_factory) -> Path:
+    """A tiny OHGesture on acoustic and Whisper features, trained for a step."""
+    root = tmp_path_factory.mktemp("whisper")
+    write_corpus(root / "corpus", takes=2, seconds=3.0, seed=3)
+    preprocess("folder", root / "corpus", root / "cache", PreprocessSettings(fps=15.0, text=False))
+    config = load_config(TrainConfig, TINY, ["train.steps=1", "train.batch_size=2", "train.warmup_steps=1",
+                                             "data.clip_frames=30"])
+    Trainer(config, root / "cache", root / "run").fit()
+    return root / "run" / "checkpoint"
+
+
+def test_generate_computes_the_features_beside_torchs_import_with_the_same_result(whisper_checkpoint,
+                                                                                   tmp_path):
+    """A fresh ``generate`` never loads the speech encoder itself (a forked child computes the features
+    while torch loads: features.prefetch), and writes what a call in this process writes, where torch
+    is loaded, nothing is forked and the pipeline computes the features."""
+    talk = tmp_path / "talk.wav"
+    soundfile.write(talk, synthesize_take(4, seconds=4.0, seed=5).audio, SAMPLE_RATE)
+    argv = ["generate", "--checkpoint", str(whisper_checkpoint), "--audio", str(talk), "--steps", "2"]
+    fresh, here = tmp_path / "fresh.bvh", tmp_path / "here.bvh"
+    assert modules_loaded_by([*argv, "--out", str(fresh)], ("ctranslate2", "faster_whisper")) == []
+    assert main([*argv, "--out", str(here)]) == 0
+    assert fresh.read_bytes() == here.read_bytes()
 
 
 def test_the_chosen_command_still_parses_and_runs(tmp_path):

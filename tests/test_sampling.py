@@ -11,10 +11,11 @@ from torch import Tensor, nn
 
 from ohgesture.conditioning import Conditioning
 from ohgesture.diffusion import Known, cfg, interpolate, make_schedule, respace, sample
+from ohgesture.generation_options import DEFAULT_SAMPLER
 from ohgesture.models.emog import EMoGConfig
 from ohgesture.models.ohgesture import OHGestureConfig
 from ohgesture.models.registry import build_model
-from ohgesture.sampling import DEFAULT_SAMPLER, guidance_terms, model_shape, sample_clip, weighted_model_fn
+from ohgesture.sampling import guidance_terms, model_shape, sample_clip, weighted_model_fn
 
 JOINTS, CHANNELS, AUDIO, EMOTIONS, SPEAKERS, FRAMES, BATCH, SEED_FRAMES = 3, 6, 5, 4, 2, 12, 2, 4
 FAMILIES = {

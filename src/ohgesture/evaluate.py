@@ -24,6 +24,7 @@ from ohgesture.data.normalize import normalize
 from ohgesture.data.windows import Cache
 from ohgesture.errors import OhgestureError
 from ohgesture.features.audio import load_audio
+from ohgesture.generation_options import DEFAULT_STEPS
 from ohgesture.metrics import (
     MetricError,
     audio_beats,
@@ -45,7 +46,6 @@ from ohgesture.motion import Motion, decode, encode
 from ohgesture.motion.rotations import quat_to_euler
 from ohgesture.motion.subsets import subset_motion
 from ohgesture.pipeline import GesturePipeline
-from ohgesture.sampling import DEFAULT_STEPS
 
 SAMPLE_RATE = 16000
 SYSTEMS = ("model", "ground_truth", "mean_pose", "random_clip", "noise")

@@ -39,23 +39,27 @@ from ohgesture.data.normalize import denormalize, normalize
 from ohgesture.diffusion import Known, make_schedule, paste_known
 from ohgesture.diffusion.threshold import DynamicThreshold
 from ohgesture.errors import LabelError, OhgestureError
-from ohgesture.features.audio import SAMPLE_RATE, AcousticSettings, load_audio, motion_frame_count
-from ohgesture.features.incremental import AcousticStream, FeatureStream, SpeechStream, WindowedStream
+from ohgesture.features.audio import SAMPLE_RATE, load_audio, motion_frame_count
+from ohgesture.features.incremental import FeatureStream, FinishedFeatures, checkpoint_feature_stream
 from ohgesture.features.labels import LabelSet
 from ohgesture.features.text import Word, read_transcript, text_features
+from ohgesture.generation_options import (
+    DEFAULT_SAMPLER,
+    DEFAULT_SCHEDULE,
+    DEFAULT_STEPS,
+    PRECISIONS,
+    SCHEDULES,
+)
 from ohgesture.models.registry import build_model
 from ohgesture.motion import Motion, Representation, decode, encode, expand_motion, read_bvh, resample
 from ohgesture.motion.representation import root_state
 from ohgesture.motion.rotations import quat_slerp
 from ohgesture.motion.smoothing import check_cutoff, smooth_rotations
 from ohgesture.motion.subsets import resolve_joints, subset_motion, subset_skeleton
-from ohgesture.sampling import DEFAULT_SAMPLER, DEFAULT_STEPS, sample_clip, sample_tied
+from ohgesture.sampling import sample_clip, sample_tied
 
 EMOG_OVERLAP = 4
-SCHEDULES = ("parallel", "sequential")
-PRECISIONS = ("auto", "float32", "bfloat16")
 AUTO_BF16_CLIPS = 4  # "auto" precision: bfloat16 from batches of this many clips (smaller ones gain nothing)
-DEFAULT_SCHEDULE = "parallel"
 PARALLEL_CLIPS = 16  # clips denoised side by side: per clip, batches of 16 cost 2x to 5x less on 2 cores
 LOOKAHEAD_FADE = 2  # frames a look-ahead clip fades in from the previous clip's guess (docs/streaming.md)
 
@@ -136,27 +140,14 @@ class GesturePipeline:
         The pipeline's offline features are this stream's rows with all the audio pushed at once, so
         a live stream and a call on the whole file see the same features, bit for bit.
         """
-        streams: dict[str, WindowedStream] = {}
-        for name in self.record["audio_features"]:
-            if name == "acoustic":
-                settings = AcousticSettings(**(self.record.get("acoustic_settings") or {}))
-                streams[name] = AcousticStream(settings, self.fps)
-            else:
-                streams[name] = SpeechStream(self.speech_encoder(), self.fps)
-        return FeatureStream(streams, self.fps)
+        return checkpoint_feature_stream(self.record, self.speech_encoder)
 
     def speech_encoder(self):
         """The checkpoint's speech encoder, loaded once."""
         if self._speech_encoder is None:
-            from ohgesture.features.speech_encoder import make_speech_encoder
+            from ohgesture.features.speech_encoder import checkpoint_speech_encoder
 
-            preprocess = self.record["preprocess"]
-            self._speech_encoder = make_speech_encoder(
-                preprocess["speech_encoder"],
-                preprocess["speech_encoder_path"],
-                preprocess["speech_encoder_layer"],
-                device=str(self.device),
-            )
+            self._speech_encoder = checkpoint_speech_encoder(self.record, device=str(self.device))
         return self._speech_encoder
 
     def normalized(self, rows: dict[str, np.ndarray]) -> np.ndarray:
@@ -189,7 +180,7 @@ class GesturePipeline:
 
     def __call__(self, audio, transcript=None, *, smooth: float | None = None,
                  schedule: str = DEFAULT_SCHEDULE, clips_per_batch: int = PARALLEL_CLIPS,
-                 **options) -> Motion:
+                 features: FinishedFeatures | None = None, **options) -> Motion:
         """Gestures for ``audio`` (a path or 16 kHz samples), as long as the audio, on the full skeleton.
 
         Takes the options of :meth:`stream` and :meth:`request`. ``schedule``: "parallel" denoises the
@@ -200,25 +191,32 @@ class GesturePipeline:
         first of each batch seeded by the finished clips before it.
         ``smooth``: a cut-off in Hz for a zero-phase low-pass of the whole motion (``smooth_rotations``;
         it needs the future frames, so :meth:`stream` has no such option); None leaves the motion as sampled.
+        ``features``: this audio's speech features computed beforehand, as :meth:`feature_stream` gives
+        them (``generate`` has them computed in another process while it starts: features.prefetch).
         """
         if smooth is not None:
             check_cutoff(smooth, self.fps)
         _check_schedule(schedule, clips_per_batch)
         if schedule == "sequential":
-            motion = concatenate(list(self.stream(audio, transcript, **options)))
+            motion = concatenate(list(self.stream(audio, transcript, features=features, **options)))
         else:
-            motion = concatenate(list(self._side_by_side(audio, transcript, clips_per_batch, **options)))
+            chunks = self._side_by_side(audio, transcript, clips_per_batch, features, **options)
+            motion = concatenate(list(chunks))
         return motion if smooth is None else smooth_rotations(motion, smooth)
 
-    def _side_by_side(self, audio, transcript, width: int, *, asr: bool = False, progress=None,
-                      **controls) -> Iterator[Motion]:
-        """The parallel schedule of a whole file: its features first, then the clips of the exact
-        schedule, ``width`` at a time side by side (:meth:`ClipStream.run_side_by_side`)."""
+    def _side_by_side(self, audio, transcript, width: int, computed: FinishedFeatures | None, *,
+                      asr: bool = False, progress=None, **controls) -> Iterator[Motion]:
+        """The parallel schedule of a whole file: its features first (unless ``computed``), then
+        the clips of the exact schedule, ``width`` at a time side by side
+        (:meth:`ClipStream.run_side_by_side`)."""
         samples, frames, text = self._inputs(audio, transcript, asr)
         clips = ClipStream(self, self.request(frames, **controls), _rows_of(text), progress, frames)
-        features = StreamedFeatures(self, self.feature_stream())
-        features.push(samples)
-        features.end(frames)
+        if computed is None:
+            features = StreamedFeatures(self, self.feature_stream())
+            features.push(samples)
+            features.end(frames)
+        else:
+            features = StreamedFeatures(self, _matching(computed, samples, frames))
         yield from clips.run_side_by_side(features, width)
 
     def _inputs(self, audio, transcript, asr: bool) -> tuple[np.ndarray, int, np.ndarray | None]:
@@ -231,23 +229,28 @@ class GesturePipeline:
         return samples, frames, self.text_features(words, frames)
 
     def stream(
-        self, audio, transcript=None, *, asr: bool = False, progress=None, **controls
+        self, audio, transcript=None, *, asr: bool = False, progress=None,
+        features: FinishedFeatures | None = None, **controls
     ) -> Iterator[Motion]:
         """Yield the motion in chunks as clips finish; together they are exactly a full call's frames.
 
         The features are computed clip by clip as the clips need them (a second of audio at a time),
         so the first chunk comes after about two clips' worth of work, however long the audio.
         ``transcript``: a transcript file (TextGrid, JSON, TSV, text); ``asr``: transcribe the speech
-        instead; ``progress(done, total)`` after each clip. ``controls``: those of :meth:`request`.
+        instead; ``progress(done, total)`` after each clip; ``features``: as in :meth:`__call__`.
+        ``controls``: those of :meth:`request`.
         """
         samples, frames, text = self._inputs(audio, transcript, asr)
         clips = ClipStream(self, self.request(frames, **controls), _rows_of(text), progress, frames)
-        features = StreamedFeatures(self, self.feature_stream())
+        if features is not None:
+            yield from clips.run(StreamedFeatures(self, _matching(features, samples, frames)))
+            return
+        streamed = StreamedFeatures(self, self.feature_stream())
         for first in range(0, len(samples), SAMPLE_RATE):
-            features.push(samples[first : first + SAMPLE_RATE])
-            yield from clips.run(features)
-        features.end(frames)
-        yield from clips.run(features)
+            streamed.push(samples[first : first + SAMPLE_RATE])
+            yield from clips.run(streamed)
+        streamed.end(frames)
+        yield from clips.run(streamed)
 
     def stream_features(
         self,
@@ -810,6 +813,15 @@ class StreamedFeatures:
 
     def release(self, before_frame: int) -> None:
         self.stream.release(before_frame)
+
+
+def _matching(features: FinishedFeatures, samples: np.ndarray, frames: int) -> FinishedFeatures:
+    """``features`` if they were computed from as many samples as ``samples`` has, for ``frames``
+    rows; else an error (features of another file)."""
+    if features.received != len(samples) or features.total_frames != frames:
+        raise OhgestureError(f"the features given are of {features.received} samples and "
+                             f"{features.total_frames} frames; the audio has {len(samples)} and {frames}")
+    return features
 
 
 @functools.cache

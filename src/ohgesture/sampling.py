@@ -37,13 +37,10 @@ from ohgesture.diffusion import (
 )
 from ohgesture.diffusion.noise import Generators
 from ohgesture.diffusion.threshold import DynamicThreshold
+from ohgesture.generation_options import DEFAULT_SAMPLER, DEFAULT_STEPS
 
 Term = tuple[Conditioning, float]
 
-# What ``generate``, the pipeline and ``evaluate`` sample with unless told otherwise (docs/PERFORMANCE.md
-# has the quality table that chose them).
-DEFAULT_SAMPLER = "ddim"
-DEFAULT_STEPS = 25
 
 
 def model_shape(model: nn.Module, batch: int, frames: int) -> tuple[int, int, int, int]:

@@ -25,9 +25,9 @@ import soxr
 
 from ohgesture.errors import OhgestureError
 from ohgesture.features.audio import SAMPLE_RATE
+from ohgesture.generation_options import DEFAULT_SAMPLER, DEFAULT_STEPS
 from ohgesture.motion import Motion
 from ohgesture.pipeline import ClipStream, GesturePipeline, StreamedFeatures
-from ohgesture.sampling import DEFAULT_SAMPLER, DEFAULT_STEPS
 
 DEFAULT_LOOKAHEAD_S = 0.5
 MIN_SAMPLE_RATE, MAX_SAMPLE_RATE = 4000, 384000

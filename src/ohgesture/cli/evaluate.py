@@ -8,7 +8,7 @@ from pathlib import Path
 from ohgesture.cli.options import COUNT, FINITE, NATURAL
 from ohgesture.cli.outputs import claim_outputs, progress_bar
 from ohgesture.evaluate import evaluate, markdown, write_report
-from ohgesture.sampling import DEFAULT_STEPS
+from ohgesture.generation_options import DEFAULT_STEPS
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:

@@ -8,9 +8,14 @@ from pathlib import Path
 from ohgesture.atomic import atomic_path
 from ohgesture.cli.options import COUNT, FINITE, FRACTION, NATURAL, POSITIVE
 from ohgesture.cli.outputs import claim_outputs, progress_bar
-from ohgesture.diffusion.samplers import SAMPLERS
-from ohgesture.pipeline import DEFAULT_SCHEDULE, PRECISIONS, SCHEDULES, GesturePipeline
-from ohgesture.sampling import DEFAULT_SAMPLER, DEFAULT_STEPS
+from ohgesture.generation_options import (
+    DEFAULT_SAMPLER,
+    DEFAULT_SCHEDULE,
+    DEFAULT_STEPS,
+    PRECISIONS,
+    SAMPLERS,
+    SCHEDULES,
+)
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -58,22 +63,30 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ohgesture.export.formats import check_output, npz_bytes, write_motion
-    from ohgesture.export.retarget import load_rig, retarget
+    from ohgesture.features.audio import load_audio
 
     check_output(args.out)
-    rig = None if args.rig is None else load_rig(args.rig)
+    rig = None if args.rig is None else _load_rig(args.rig)
     claim_outputs({"--out": args.out, "--npz": args.npz, "--video": args.video}, args.force,
                   inputs={"--audio": args.audio, "--transcript": args.transcript, "--seed-bvh": args.seed_bvh,
                           "--reference": args.reference})
+    samples = load_audio(args.audio)
+    prefetch = _prefetch(args.checkpoint, samples)  # the features, computed while torch loads
+
+    from ohgesture.pipeline import GesturePipeline
+
     pipe = GesturePipeline.from_pretrained(args.checkpoint)
     edit = None if args.edit_joints is None else [name.strip() for name in args.edit_joints.split(",")]
+    features = None if prefetch is None else prefetch.result()
     with progress_bar("generate", "clip") as progress:
-        motion = pipe(args.audio, args.transcript, asr=args.asr, emotion=args.emotion, speaker=args.speaker,
+        motion = pipe(samples, args.transcript, asr=args.asr, emotion=args.emotion, speaker=args.speaker,
                       emotion_to=args.emotion_to, mix=args.mix, guidance=args.guidance, steps=args.steps,
                       sampler=args.sampler, precision=args.precision, seed=args.seed, seed_bvh=args.seed_bvh,
                       edit_joints=edit, reference=args.reference, smooth=args.smooth, schedule=args.schedule,
-                      progress=progress)
+                      features=features, progress=progress)
     if rig is not None:
+        from ohgesture.export.retarget import retarget
+
         motion = retarget(motion, rig)
     write_motion(motion, args.out)
     if args.npz is not None:
@@ -85,3 +98,26 @@ def run(args: argparse.Namespace) -> int:
         render_video(motion, args.video, audio=args.audio, caption=args.emotion)
     print(f"wrote {args.out} ({motion.num_frames} frames at {motion.fps:g} fps, {motion.duration:.2f} s)")
     return 0
+
+
+def _load_rig(rig: str):
+    from ohgesture.export.retarget import load_rig  # imports torch: only when a rig is asked for
+
+    return load_rig(rig)
+
+
+def _prefetch(checkpoint: Path, samples):
+    """A child process computing the speech features while this one imports torch
+    (:mod:`ohgesture.features.prefetch`), where that can gain; None where not, or where the checkpoint
+    cannot be read (the pipeline then reports why)."""
+    from ohgesture.checkpoint_files import CONFIG, read_config
+    from ohgesture.errors import OhgestureError
+    from ohgesture.features import prefetch
+
+    if not prefetch.can_prefetch():  # checked first: reading the config costs nothing then
+        return None
+    try:
+        record = read_config(checkpoint / CONFIG)
+        return prefetch.start(record, samples) if "audio_features" in record else None
+    except (OhgestureError, OSError):
+        return None

@@ -23,6 +23,8 @@ rows past them as if the audio ended at a given sample (the look-ahead streaming
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -349,6 +351,44 @@ class FeatureStream:
     def release(self, before_frame: int) -> None:
         for stream in self.streams.values():
             stream.release(before_frame)
+
+
+class FinishedFeatures:
+    """The rows of a :class:`FeatureStream` that was given a whole file and ended, held as arrays:
+    what :mod:`ohgesture.features.prefetch` brings back from the process that computed them. Read like
+    that stream (``frames``, ``total_frames``, ``received``, ``rows``, ``release``)."""
+
+    def __init__(self, rows: dict[str, np.ndarray], received: int) -> None:
+        self._rows = rows
+        self.received = received
+        self.frames = self.total_frames = len(next(iter(rows.values())))
+
+    @classmethod
+    def of(cls, stream: FeatureStream) -> FinishedFeatures:
+        if stream.total_frames is None:
+            raise OhgestureError("the feature stream has not ended")
+        return cls(stream.rows(0, stream.total_frames), stream.received)
+
+    def rows(self, start: int, stop: int) -> dict[str, np.ndarray]:
+        return {name: rows[start:stop] for name, rows in self._rows.items()}
+
+    def release(self, before_frame: int) -> None:
+        """Nothing to free early: the arrays are a few MB for a minute."""
+
+
+def checkpoint_feature_stream(
+    record: dict[str, Any], speech_encoder: Callable[[], SpeechEncoder]
+) -> FeatureStream:
+    """The streams of the features a checkpoint's model was trained on (its ``config.json`` record:
+    ``audio_features``, ``acoustic_settings``, ``fps``); ``speech_encoder()`` gives its encoder."""
+    fps = float(record["fps"])
+    streams: dict[str, WindowedStream] = {}
+    for name in record["audio_features"]:
+        if name == "acoustic":
+            streams[name] = AcousticStream(AcousticSettings(**(record.get("acoustic_settings") or {})), fps)
+        else:
+            streams[name] = SpeechStream(speech_encoder(), fps)
+    return FeatureStream(streams, fps)
 
 
 def speech_features(encoder: SpeechEncoder, audio: np.ndarray, fps: float, num_frames: int) -> np.ndarray:

@@ -264,6 +264,13 @@ def make_speech_encoder(
     return _cached_encoder(name, None if path is None else str(Path(path)), layer, device)
 
 
+def checkpoint_speech_encoder(record: dict[str, Any], device: str = "cpu") -> SpeechEncoder:
+    """The encoder a checkpoint's features were made with (its ``config.json`` record's preprocessing)."""
+    preprocess = record["preprocess"]
+    return make_speech_encoder(preprocess["speech_encoder"], preprocess["speech_encoder_path"],
+                               preprocess["speech_encoder_layer"], device=device)
+
+
 @functools.lru_cache(maxsize=2)
 def _cached_encoder(name: str, path: str | None, layer: int | None, device: str) -> SpeechEncoder:
     if name == "whisper":
