@@ -1,4 +1,5 @@
-"""Shared test fixtures: where the real recordings in ``../shared/data`` are, and scratch folders.
+"""Shared test fixtures: where the real recordings in ``../shared/data`` are, scratch folders, and torch's
+thread count kept from leaking from one test module into the next.
 
 The real data live beside the repository (their licences forbid committing them). ``OHGESTURE_DATA``
 overrides the location. When the folder is absent the tests that need it skip with the reason, unless
@@ -32,3 +33,16 @@ def data_dir() -> Path:
             pytest.fail(reason + "; OHGESTURE_REQUIRE_DATA=1 requires it")
         pytest.skip(reason)
     return path
+
+
+@pytest.fixture(autouse=True, scope="module")
+def torch_threads():
+    """Each test module starts with the thread count torch had before it. Some modules set their own
+    (one thread, for speed beside the other tests, or for the bits they compare); without this the
+    setting leaked into every later module, whose float sums then came out in another order: the
+    server tests compare this process's ``ohgesture generate`` with a server process on the default."""
+    import torch
+
+    threads = torch.get_num_threads()
+    yield
+    torch.set_num_threads(threads)
