@@ -1,8 +1,9 @@
 """``ohgesture serve`` over HTTP: a real server process on 127.0.0.1, talked to with httpx.
 
-Generation must give what ``ohgesture generate`` gives for the same inputs and seed; bad uploads get
-400 naming the problem, uploads over the limits 413; a token guards every ``/v1/`` route; the process
-refuses unsafe or impossible start-ups with one line, and stops cleanly on SIGTERM and SIGINT.
+Generation must give what ``ohgesture generate`` gives for the same inputs and seed (run here on the
+server's thread count, as docs/serving.md promises); bad uploads get 400 naming the problem, uploads
+over the limits 413; a token guards every ``/v1/`` route; the process refuses unsafe or impossible
+start-ups with one line, and stops cleanly on SIGTERM and SIGINT.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import socket
 import numpy as np
 import pytest
 import serving
+import torch
 from websockets.sync.client import connect
 
 from ohgesture.cli import main
@@ -52,6 +54,17 @@ def post(client, audio: bytes, name: str = "talk.wav", **fields):
     return client.post("/v1/generate", files={"audio": (name, audio)}, data=fields)
 
 
+def generate_here(client, *argv: str) -> int:
+    """``ohgesture generate ARGV`` in this process, on the server's torch thread count (``GET /v1/model``):
+    a batch's float sums are split across threads, so their last bits depend on the count."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(client.get("/v1/model").json()["threads"])
+    try:
+        return main(["generate", *argv])
+    finally:
+        torch.set_num_threads(threads)
+
+
 def test_health_and_the_model_description(client, checkpoint):
     assert client.get("/v1/health").json() == {"status": "ok"}
     info = client.get("/v1/model").json()
@@ -66,8 +79,8 @@ def test_health_and_the_model_description(client, checkpoint):
 def test_generated_bvh_is_byte_for_byte_what_the_command_writes(client, checkpoint, talk, tmp_path):
     out = tmp_path / "cli.bvh"
     flags = [item for key, value in GENERATE.items() for item in (f"--{key.replace('_', '-')}", value)]
-    assert main(["generate", "--checkpoint", str(checkpoint), "--audio", str(talk), *flags,
-                 "--out", str(out)]) == 0
+    assert generate_here(client, "--checkpoint", str(checkpoint), "--audio", str(talk), *flags,
+                         "--out", str(out)) == 0
     response = post(client, talk.read_bytes(), **GENERATE)
     assert response.status_code == 200, response.text
     assert response.content == out.read_bytes()
@@ -77,8 +90,8 @@ def test_generated_bvh_is_byte_for_byte_what_the_command_writes(client, checkpoi
 
 def test_npz_and_json_hold_the_commands_arrays(client, checkpoint, talk, tmp_path):
     npz = tmp_path / "cli.npz"
-    assert main(["generate", "--checkpoint", str(checkpoint), "--audio", str(talk), "--steps", "2",
-                 "--seed", "9", "--out", str(tmp_path / "cli.bvh"), "--npz", str(npz)]) == 0
+    assert generate_here(client, "--checkpoint", str(checkpoint), "--audio", str(talk), "--steps", "2",
+                         "--seed", "9", "--out", str(tmp_path / "cli.bvh"), "--npz", str(npz)) == 0
     expected = np.load(npz)
     served = np.load(io.BytesIO(post(client, talk.read_bytes(), steps="2", seed="9", format="npz").content))
     assert set(served.files) == set(expected.files)
@@ -94,8 +107,8 @@ def test_npz_and_json_hold_the_commands_arrays(client, checkpoint, talk, tmp_pat
 def test_glb_is_byte_for_byte_what_the_command_writes_and_reads_back_as_the_bvh(client, checkpoint, talk,
                                                                                tmp_path):
     out = tmp_path / "cli.glb"
-    assert main(["generate", "--checkpoint", str(checkpoint), "--audio", str(talk), "--steps", "2", "--seed",
-                 "9", "--out", str(out)]) == 0
+    assert generate_here(client, "--checkpoint", str(checkpoint), "--audio", str(talk), "--steps", "2",
+                         "--seed", "9", "--out", str(out)) == 0
     response = post(client, talk.read_bytes(), steps="2", seed="9", format="glb")
     assert response.headers["content-type"] == "model/gltf-binary"
     assert response.content == out.read_bytes()

@@ -328,7 +328,7 @@ class GesturePipeline:
         "ddpm"); ``precision``: "float32", "bfloat16" (the network under bfloat16 autocast), or "auto":
         bfloat16 where it was measured faster, batches of 4 clips or more of a model that gains from
         it on a CPU with AMX (OHGesture, 1.9x; docs/schedules.md), else float32; ``seed``: same seed,
-        same motion; ``seed_bvh``: a motion (BVH path or Motion) whose
+        same motion (on the same thread count); ``seed_bvh``: a motion (BVH path or Motion) whose
         end the gestures start from; ``edit_joints`` (names or groups) with ``reference``: regenerate
         only those joints of the reference (needs ``frames``).
         """

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import torch
 
 from ohgesture.features.audio import SAMPLE_RATE
 from ohgesture.pipeline import GesturePipeline
@@ -11,7 +12,9 @@ from ohgesture.pipeline import GesturePipeline
 def model_info(pipe: GesturePipeline) -> dict:
     """Family, frame rate, clip length, the output skeleton (joint names in output order, their parents
     and rest offsets, enough to pose it, and the mannequin the page draws on it), labels, audio
-    features, text use and the stream modes."""
+    features, text use, the stream modes, and the CPU threads the server's matrix products run on (the
+    last bits of a batch's sums depend on how many: ``ohgesture generate`` gives the same bytes with
+    the same count)."""
     from ohgesture.render.body import body
     from ohgesture.streaming import stream_modes
 
@@ -33,6 +36,7 @@ def model_info(pipe: GesturePipeline) -> dict:
         "text": bool(record["text"]),
         "stream_modes": stream_modes(pipe),
         "sample_rate": SAMPLE_RATE,
+        "threads": torch.get_num_threads(),
     }
 
 
