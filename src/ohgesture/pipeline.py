@@ -324,13 +324,14 @@ class GesturePipeline:
         the audio); ``speaker``: a speaker of the training data, by name or id (see
         :meth:`speaker_id`; None: the null speaker, which training drops to); ``guidance``: gamma of
         classifier-free guidance (Eq. 1.9, 1 = the conditional model); ``emotion_to`` and ``mix``:
-        interpolate between two emotions (mix 1 = ``emotion``); ``steps`` and ``sampler`` ("ddim" or
-        "ddpm"); ``precision``: "float32", "bfloat16" (the network under bfloat16 autocast), or "auto":
-        bfloat16 where it was measured faster, batches of 4 clips or more of a model that gains from
-        it on a CPU with AMX (OHGesture, 1.9x; docs/schedules.md), else float32; ``seed``: same seed,
-        same motion (on the same thread count); ``seed_bvh``: a motion (BVH path or Motion) whose
-        end the gestures start from; ``edit_joints`` (names or groups) with ``reference``: regenerate
-        only those joints of the reference (needs ``frames``).
+        interpolate between two emotions (mix 1 = ``emotion``); ``steps`` and ``sampler`` (one of
+        ``diffusion.SAMPLERS``: "ddim", "dpmpp" or "ddpm"); ``precision``: "float32", "bfloat16" (the
+        network under bfloat16 autocast), or "auto": bfloat16 where it was measured faster, batches of
+        4 clips or more of a model that gains from it on a CPU with AMX (OHGesture, 1.9x;
+        docs/schedules.md), else float32; ``seed``: same seed, same motion (on the same thread
+        count); ``seed_bvh``: a motion (BVH path or Motion) whose end the gestures start from;
+        ``edit_joints`` (names or groups) with ``reference``: regenerate only those joints of the
+        reference (needs ``frames``).
         """
         if precision not in PRECISIONS:
             raise OhgestureError(f"unknown precision {precision!r}; expected one of {', '.join(PRECISIONS)}")

@@ -14,7 +14,10 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from ohgesture.diffusion.samplers import SAMPLERS
 from ohgesture.motion.motion import Motion
+from ohgesture.pipeline import DEFAULT_SCHEDULE, PRECISIONS, SCHEDULES
+from ohgesture.sampling import DEFAULT_SAMPLER, DEFAULT_STEPS
 from ohgesture.server.formats import frames_payload
 
 CLOSE_NORMAL = 1000
@@ -37,7 +40,9 @@ class StreamError(Exception):
 
 
 class Controls(BaseModel):
-    """The generation settings ``POST /v1/generate`` and a stream share (those of ``ohgesture generate``)."""
+    """The generation settings ``POST /v1/generate`` and a stream share: those of ``ohgesture generate``,
+    with its choices and defaults (the samplers, schedules and precisions come from where the command
+    takes them)."""
 
     model_config = ConfigDict(extra="forbid")
 
@@ -45,8 +50,8 @@ class Controls(BaseModel):
     emotion_to: str | None = None
     mix: float | None = None
     guidance: float = 1.0
-    steps: int = Field(25, ge=1, le=1000)
-    sampler: Literal["ddim", "ddpm"] = "ddim"
+    steps: int = Field(DEFAULT_STEPS, ge=1, le=1000)
+    sampler: Literal[SAMPLERS] = DEFAULT_SAMPLER
     seed: int = Field(0, ge=0, lt=2**63)
     speaker: str | None = None
 
@@ -57,8 +62,8 @@ class GenerateFields(Controls):
     "sequential" gives a stream's frames) and ``precision`` (a stream's single clips run float32)."""
 
     smooth: float | None = Field(None, gt=0)
-    schedule: Literal["parallel", "sequential"] = "parallel"
-    precision: Literal["auto", "float32", "bfloat16"] = "auto"
+    schedule: Literal[SCHEDULES] = DEFAULT_SCHEDULE
+    precision: Literal[PRECISIONS] = "auto"
 
 
 class StartMessage(Controls):
