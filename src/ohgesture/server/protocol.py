@@ -14,10 +14,15 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from ohgesture.diffusion.samplers import SAMPLERS
+from ohgesture.generation_options import (
+    DEFAULT_SAMPLER,
+    DEFAULT_SCHEDULE,
+    DEFAULT_STEPS,
+    PRECISIONS,
+    SAMPLERS,
+    SCHEDULES,
+)
 from ohgesture.motion.motion import Motion
-from ohgesture.pipeline import DEFAULT_SCHEDULE, PRECISIONS, SCHEDULES
-from ohgesture.sampling import DEFAULT_SAMPLER, DEFAULT_STEPS
 from ohgesture.server.formats import frames_payload
 
 CLOSE_NORMAL = 1000
