@@ -16,6 +16,7 @@ problem is reported as it would be without the prefetch.
 from __future__ import annotations
 
 import multiprocessing
+import signal
 import sys
 import threading
 from multiprocessing.connection import Connection
@@ -64,6 +65,8 @@ def start(record: dict[str, Any], samples: np.ndarray) -> Prefetch | None:
 
 
 def _compute(record: dict[str, Any], samples: np.ndarray, sender: Connection) -> None:
+    # Ctrl-C is the parent's to handle (one line, as ever); it ends this daemonic child as it exits.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         stream = checkpoint_feature_stream(record, lambda: checkpoint_speech_encoder(record))
         stream.push(samples)
