@@ -11,3 +11,4 @@ DEFAULT_STEPS = 25
 SCHEDULES = ("parallel", "sequential")
 DEFAULT_SCHEDULE = "parallel"
 PRECISIONS = ("auto", "float32", "bfloat16")
+DEFAULT_PRECISION = "auto"

@@ -44,6 +44,7 @@ from ohgesture.features.incremental import FeatureStream, FinishedFeatures, chec
 from ohgesture.features.labels import LabelSet
 from ohgesture.features.text import Word, read_transcript, text_features
 from ohgesture.generation_options import (
+    DEFAULT_PRECISION,
     DEFAULT_SAMPLER,
     DEFAULT_SCHEDULE,
     DEFAULT_STEPS,
@@ -212,13 +213,12 @@ class GesturePipeline:
         (:meth:`ClipStream.run_side_by_side`)."""
         samples, frames, text = self._inputs(audio, transcript, asr)
         clips = ClipStream(self, self.request(frames, **controls), _rows_of(text), progress, frames)
-        if computed is None:
-            features = StreamedFeatures(self, self.feature_stream())
+        features = computed
+        if features is None:
+            features = self.feature_stream()
             features.push(samples)
             features.end(frames)
-        else:
-            features = StreamedFeatures(self, _matching(computed, samples, frames))
-        yield from clips.run_side_by_side(features, width)
+        yield from clips.run_side_by_side(StreamedFeatures(self, _matching(features, samples, frames)), width)
 
     def _inputs(self, audio, transcript, asr: bool) -> tuple[np.ndarray, int, np.ndarray | None]:
         """(16 kHz samples, the output's frames, text features (T, Dt) or None) of a call's inputs."""
@@ -316,7 +316,7 @@ class GesturePipeline:
         guidance: float = 1.0,
         steps: int = DEFAULT_STEPS,
         sampler: str = DEFAULT_SAMPLER,
-        precision: str = "auto",
+        precision: str = DEFAULT_PRECISION,
         seed: int = 0,
         seed_bvh=None,
         edit_joints=None,
@@ -836,7 +836,8 @@ class StreamedFeatures:
         self.stream.release(before_frame)
 
 
-def _matching(features: FinishedFeatures, samples: np.ndarray, frames: int) -> FinishedFeatures:
+def _matching(features: FeatureStream | FinishedFeatures, samples: np.ndarray,
+              frames: int) -> FeatureStream | FinishedFeatures:
     """``features`` if they were computed from as many samples as ``samples`` has, for ``frames``
     rows; else an error (features of another file)."""
     if features.received != len(samples) or features.total_frames != frames:

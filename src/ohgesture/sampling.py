@@ -42,7 +42,6 @@ from ohgesture.generation_options import DEFAULT_SAMPLER, DEFAULT_STEPS
 Term = tuple[Conditioning, float]
 
 
-
 def model_shape(model: nn.Module, batch: int, frames: int) -> tuple[int, int, int, int]:
     """The shape (B, N, J, C) of ``batch`` clips of ``frames`` frames in the model's features."""
     return batch, frames, model.num_joints, model.channels

@@ -9,6 +9,7 @@ from ohgesture.atomic import atomic_path
 from ohgesture.cli.options import COUNT, FINITE, FRACTION, NATURAL, POSITIVE
 from ohgesture.cli.outputs import claim_outputs, progress_bar
 from ohgesture.generation_options import (
+    DEFAULT_PRECISION,
     DEFAULT_SAMPLER,
     DEFAULT_SCHEDULE,
     DEFAULT_STEPS,
@@ -41,7 +42,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--schedule", choices=SCHEDULES, default=DEFAULT_SCHEDULE,
                         help="parallel: the clips denoised side by side, each tied to the estimates of the "
                              "ones before (faster); sequential: one after another, as a live stream does")
-    parser.add_argument("--precision", choices=PRECISIONS, default="auto",
+    parser.add_argument("--precision", choices=PRECISIONS, default=DEFAULT_PRECISION,
                         help="bfloat16: the network in bfloat16 (OHGesture under autocast, EMoG with "
                              "its trunk's weights in bfloat16); auto: bfloat16 where it was measured "
                              "faster (batches of 4 clips or more on a CPU with AMX), else float32")

@@ -15,6 +15,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from ohgesture.generation_options import (
+    DEFAULT_PRECISION,
     DEFAULT_SAMPLER,
     DEFAULT_SCHEDULE,
     DEFAULT_STEPS,
@@ -68,7 +69,7 @@ class GenerateFields(Controls):
 
     smooth: float | None = Field(None, gt=0)
     schedule: Literal[SCHEDULES] = DEFAULT_SCHEDULE
-    precision: Literal[PRECISIONS] = "auto"
+    precision: Literal[PRECISIONS] = DEFAULT_PRECISION
 
 
 class StartMessage(Controls):
