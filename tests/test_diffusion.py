@@ -22,6 +22,7 @@ from ohgesture.diffusion import (
     dpmpp_sample,
     eps_to_x0,
     interpolate,
+    kept_steps,
     linear_betas,
     make_schedule,
     posterior_mean,
@@ -142,15 +143,33 @@ def test_posterior_mean_from_eps_is_algorithm_2_mean() -> None:
     torch.testing.assert_close(mean, eq_1_6, rtol=1e-4, atol=1e-4)
 
 
-@pytest.mark.parametrize("steps", [1, 25, 50, 1000])
-def test_respacing_keeps_alphas_cumprod_at_kept_timesteps(steps: int) -> None:
+@pytest.mark.parametrize("spacing", ["linear", "sqrt"])
+@pytest.mark.parametrize("steps", [1, 2, 25, 50, 600, 999, 1000])
+def test_respacing_keeps_alphas_cumprod_at_kept_timesteps(steps: int, spacing: str) -> None:
     base = make_schedule("cosine", 1000)
-    spaced = respace(base, steps)
+    spaced = respace(base, steps, spacing)
     kept = spaced.timesteps
     assert spaced.num_steps == steps and len(kept) == steps
     assert kept[-1] == 999 and (steps == 1 or kept[0] == 0)
     assert (kept[1:] > kept[:-1]).all()
     torch.testing.assert_close(spaced.alphas_cumprod, base.alphas_cumprod[kept], rtol=1e-10, atol=0)
+
+
+def test_kept_steps_are_worked_out_by_hand() -> None:
+    """u runs 1, 0.5, 0: linear keeps 999 * u (499.5 rounds to even), sqrt 999 * sqrt(u) (706.4)."""
+    assert kept_steps(1000, 3, "linear").tolist() == [0, 500, 999]
+    assert kept_steps(1000, 3, "sqrt").tolist() == [0, 706, 999]
+    assert kept_steps(1000, 25, "sqrt")[1] == round(999 * (1 / 24) ** 0.5)  # 204: one step below 20 %
+    # u_k = k / 24: sqrt keeps k = 7..24 above t = 500 (sqrt(7 / 24) > 0.5005), linear k = 13..24
+    assert int((kept_steps(1000, 25, "sqrt") > 500).sum()) == 18
+    assert int((kept_steps(1000, 25, "linear") > 500).sum()) == 12
+
+
+def test_sqrt_spacing_with_more_steps_than_distinct_roots_keeps_the_count() -> None:
+    """Above 500 of 1000 steps, sqrt's noisiest steps round together; they move down to free steps."""
+    kept = kept_steps(1000, 900, "sqrt")
+    assert len(set(kept.tolist())) == 900 and kept[0] == 0 and kept[-1] == 999
+    assert kept_steps(1000, 1000, "sqrt").tolist() == list(range(1000))
 
 
 def test_respacing_twice_maps_to_original_timesteps() -> None:
@@ -165,6 +184,8 @@ def test_bad_schedule_arguments_are_refused() -> None:
         make_schedule("quadratic")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="cannot respace a 1000-step schedule to 2000"):
         respace(make_schedule(), 2000)
+    with pytest.raises(ValueError, match="unknown step spacing 'quadratic'"):
+        respace(make_schedule(), 10, "quadratic")  # type: ignore[arg-type]
 
 
 # forward process and conversions
@@ -267,12 +288,15 @@ def test_respaced_chain_recovers_gaussian_data(
 
 
 @pytest.mark.parametrize("prediction", ["x0", "eps"])
-@pytest.mark.parametrize("steps", [1000, 25])
-def test_ddim_on_standard_normal_data_is_the_product_of_angle_cosines(prediction: str, steps: int) -> None:
+@pytest.mark.parametrize(("steps", "spacing"), [(1000, "linear"), (25, "linear"), (25, "sqrt")])
+def test_ddim_on_standard_normal_data_is_the_product_of_angle_cosines(prediction: str, steps: int,
+                                                                      spacing: str) -> None:
     """For x0 ~ N(0, 1), write sqrt(alpha_bar) = cos(theta): the optimal x0_hat is cos(theta) x_t and
-    eps_hat sin(theta) x_t, so each DDIM step multiplies x by cos(theta_t - theta_{t-1}), exactly."""
+    eps_hat sin(theta) x_t, so each DDIM step multiplies x by cos(theta_t - theta_{t-1}), exactly. The
+    cosine schedule's theta is nearly linear in t, so linear spacing makes the angles nearly equal, which
+    shrinks least (0.950 at 25 steps); sqrt spacing's last step spans 0.33 rad (0.910)."""
     base = make_schedule("cosine", 1000)
-    schedule = respace(base, steps)
+    schedule = respace(base, steps, spacing)
 
     def model_fn(x_t: Tensor, t: Tensor) -> Tensor:
         a = base.alphas_cumprod[t].sqrt()[:, None]
@@ -283,6 +307,8 @@ def test_ddim_on_standard_normal_data_is_the_product_of_angle_cosines(prediction
     theta = torch.cat([torch.zeros(1, dtype=torch.float64), schedule.alphas_cumprod.sqrt().arccos()])
     factor = torch.cos(theta[1:] - theta[:-1]).prod()
     torch.testing.assert_close(x, factor * noise, rtol=1e-6, atol=1e-9)
+    expected = {1000: 0.999, 25: {"linear": 0.950, "sqrt": 0.910}[spacing]}[steps]
+    assert float(factor) == pytest.approx(expected, abs=1e-3)
 
 
 def exact_ode_solution(base: Schedule, noise: Tensor) -> Tensor:

@@ -233,6 +233,24 @@ def test_bfloat16_stays_near_float32_and_auto_takes_it_where_it_was_measured_fas
         pipe(speech, precision="float16")
 
 
+def test_the_spacing_picks_the_timesteps_the_model_sees(pipe, speech):
+    """Three steps of a 1000-step schedule: sqrt visits t = 999, 706, 0 (999 sqrt(0.5) = 706.4), linear
+    999, 500, 0; the default, "auto", is sqrt for an x0 network and linear for an eps one; another name
+    is one clear error."""
+    assert pipe.schedule.num_steps == 1000
+
+    def timesteps(**spacing) -> list[int]:
+        with model_calls(pipe) as calls:
+            pipe(speech, emotion="anger", steps=3, **spacing)
+        return list(dict.fromkeys(int(t[0]) for _, t, _, _ in calls))
+
+    assert timesteps(spacing="sqrt") == [999, 706, 0]
+    assert timesteps(spacing="linear") == [999, 500, 0]
+    assert timesteps() == timesteps(spacing="sqrt" if pipe.model.prediction == "x0" else "linear")
+    with pytest.raises(OhgestureError, match="unknown step spacing 'even'; expected one of auto, sqrt, "):
+        pipe(speech, spacing="even")
+
+
 def test_guidance_steers_away_from_c_null_which_keeps_the_speech(pipe, speech):
     """Eq. 1.9: gamma G(c) + (1 - gamma) G(c_null), c_null = [null seed, null emotion, a, v]: the model's
     two branches in one batch, the second with seed and emotion dropped and the same speech."""
@@ -325,6 +343,10 @@ def test_generate_command_writes_bvh_npz_and_refuses_to_overwrite(pipe, speech, 
     assert read_bvh(out).num_frames == round(7.3 * pipe.fps)
     assert np.load(tmp_path / "talk.npz")["positions"].shape[1:] == (pipe.full_skeleton.num_joints, 3)
     assert main(args) == 2 and "exists already" in capsys.readouterr().err
+    other = "linear" if pipe.model.prediction == "x0" else "sqrt"  # not what "auto" picks for it
+    respaced = tmp_path / "respaced.bvh"  # the same seed, other timesteps
+    assert main([*args[:-4], "--spacing", other, "--out", str(respaced)]) == 0
+    assert not np.allclose(read_bvh(respaced).rotations, read_bvh(out).rotations, atol=1e-3)
     bad = ["generate", "--checkpoint", str(pipe.directory), "--audio", str(tmp_path / "absent.wav"),
            "--out", str(tmp_path / "x.bvh")]
     assert main(bad) == 2 and "absent.wav" in capsys.readouterr().err
@@ -356,6 +378,8 @@ def test_evaluate_scores_the_model_beside_the_baselines(pipe, cache, tmp_path, c
     assert main(args) == 0
     report = json.loads(out.read_text())
     assert set(report["scores"]) == {"model", "ground_truth", "mean_pose", "random_clip", "noise"}
+    spacing = "sqrt" if pipe.model.prediction == "x0" else "linear"  # "auto", as it stood for this model
+    assert (report["sampler"], report["spacing"]) == ("ddim", spacing)
     truth, model = report["scores"]["ground_truth"], report["scores"]["model"]
     assert abs(truth["fgd_raw"]) < 1e-6 < model["fgd_raw"]
     assert 0.0 <= model["beat_align"] <= 1.0 and report["scores"]["mean_pose"]["l1_diversity"] < 1e-6

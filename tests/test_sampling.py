@@ -11,7 +11,7 @@ from torch import Tensor, nn
 
 from ohgesture.conditioning import Conditioning
 from ohgesture.diffusion import Known, cfg, interpolate, make_schedule, respace, sample
-from ohgesture.generation_options import DEFAULT_SAMPLER
+from ohgesture.generation_options import DEFAULT_SAMPLER, DEFAULT_SPACING, spacing_for
 from ohgesture.models.emog import EMoGConfig
 from ohgesture.models.ohgesture import OHGestureConfig
 from ohgesture.models.registry import build_model
@@ -76,9 +76,10 @@ def clip(model: nn.Module, cond: Conditioning, family: str, seed: int = 0, **opt
 
 def reference(model: nn.Module, model_fn, family: str, seed: int = 0,
               sampler: str = DEFAULT_SAMPLER) -> Tensor:
-    """The diffusion core's sampler (by default the one sample_clip defaults to) run directly on a
-    hand-made model function."""
-    return sample(sampler, model_fn, model_shape(model, BATCH, FRAMES), respace(SCHEDULE[family], STEPS),
+    """The diffusion core's sampler (by default the one sample_clip defaults to, on its default spacing)
+    run directly on a hand-made model function."""
+    return sample(sampler, model_fn, model_shape(model, BATCH, FRAMES),
+                  respace(SCHEDULE[family], STEPS, spacing_for(DEFAULT_SPACING, model.prediction)),
                   prediction=model.prediction, generator=generator(seed))
 
 

@@ -88,14 +88,17 @@ def test_generated_bvh_is_byte_for_byte_what_the_command_writes(client, checkpoi
     assert read_bvh(out).num_frames == round(5.3 * 15)
 
 
-def test_every_sampler_of_the_command_is_served_as_the_command_runs_it(client, checkpoint, talk, tmp_path):
+def test_every_sampler_and_spacing_of_the_command_is_served_as_the_command_runs_it(client, checkpoint, talk,
+                                                                                   tmp_path):
     out = tmp_path / "dpmpp.bvh"
     assert generate_here(client, "--checkpoint", str(checkpoint), "--audio", str(talk), "--sampler", "dpmpp",
-                         "--steps", "3", "--seed", "5", "--out", str(out)) == 0
-    response = post(client, talk.read_bytes(), sampler="dpmpp", steps="3", seed="5")
+                         "--spacing", "linear", "--steps", "3", "--seed", "5", "--out", str(out)) == 0
+    response = post(client, talk.read_bytes(), sampler="dpmpp", spacing="linear", steps="3", seed="5")
     assert response.status_code == 200, response.text
     assert response.content == out.read_bytes()
-    assert response.content != post(client, talk.read_bytes(), sampler="ddim", steps="3", seed="5").content
+    assert response.content != post(client, talk.read_bytes(), sampler="dpmpp", steps="3", seed="5").content
+    assert response.content != post(client, talk.read_bytes(), sampler="ddim", spacing="linear", steps="3",
+                                    seed="5").content
 
 
 def test_npz_and_json_hold_the_commands_arrays(client, checkpoint, talk, tmp_path):
@@ -141,6 +144,7 @@ def test_bad_uploads_get_400_naming_the_file_and_the_problem(client, talk):
         (post(client, audio, emotion="joy"), "unknown beat label 'joy'; valid: neutral"),
         (post(client, audio, steps="many"), "steps: Input should be a valid integer"),
         (post(client, audio, sampler="euler"), "sampler: Input should be 'ddpm', 'ddim' or 'dpmpp'"),
+        (post(client, audio, spacing="even"), "spacing: Input should be 'auto', 'sqrt' or 'linear'"),
         (post(client, audio, format="fbx"), "format 'fbx' is not one of bvh, npz, json, glb"),
         (post(client, audio, mix="0.5"), "emotion_to and mix go together"),
         (post(client, audio, colour="red"), "colour: Extra inputs are not permitted"),

@@ -79,15 +79,15 @@ def test_streamed_frames_are_the_offline_frames_each_once_in_order(server):
     np.testing.assert_allclose(np.concatenate([m["root"] for m in motion]), offline["root"], atol=1e-6)
 
 
-def test_a_stream_samples_with_dpmpp_as_generate_does(server):
+def test_a_stream_samples_with_dpmpp_and_linear_spacing_as_generate_does(server):
     wav = serving.wav_bytes(serving.speech(3.0, seed=5))
     speech, _ = sf.read(io.BytesIO(wav), dtype="int16")
-    messages = stream(server, speech, {"sample_rate": 16000, "sampler": "dpmpp", "steps": 3}, [20000])
-    assert messages[0]["settings"]["sampler"] == "dpmpp"
+    settings = {"sampler": "dpmpp", "spacing": "linear", "steps": 3}
+    messages = stream(server, speech, {"sample_rate": 16000, **settings}, [20000])
+    assert {key: messages[0]["settings"][key] for key in settings} == settings
     with server.client() as client:
-        offline = client.post("/v1/generate", files={"audio": ("a.wav", wav)},
-                              data={"sampler": "dpmpp", "steps": "3", "format": "json",
-                                    "schedule": "sequential"}).json()
+        fields = {**settings, "steps": "3", "format": "json", "schedule": "sequential"}
+        offline = client.post("/v1/generate", files={"audio": ("a.wav", wav)}, data=fields).json()
     rotations = np.concatenate([m["rotations"] for m in messages if m["type"] == "motion"])
     np.testing.assert_allclose(rotations, offline["rotations"], atol=1e-6)
 

@@ -24,7 +24,7 @@ from ohgesture.data.normalize import normalize
 from ohgesture.data.windows import Cache
 from ohgesture.errors import OhgestureError
 from ohgesture.features.audio import load_audio
-from ohgesture.generation_options import DEFAULT_STEPS
+from ohgesture.generation_options import DEFAULT_SAMPLER, DEFAULT_SPACING, DEFAULT_STEPS, spacing_for
 from ohgesture.metrics import (
     MetricError,
     audio_beats,
@@ -105,7 +105,9 @@ def evaluate(
         "data": str(data),
         "split": split,
         "takes": len(takes),
+        "sampler": DEFAULT_SAMPLER,
         "steps": steps,
+        "spacing": spacing_for(DEFAULT_SPACING, pipe.model.prediction),
         "guidance": guidance,
         "seed": seed,
         "scores": report,

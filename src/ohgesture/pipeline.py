@@ -47,9 +47,11 @@ from ohgesture.generation_options import (
     DEFAULT_PRECISION,
     DEFAULT_SAMPLER,
     DEFAULT_SCHEDULE,
+    DEFAULT_SPACING,
     DEFAULT_STEPS,
     PRECISIONS,
     SCHEDULES,
+    SPACINGS,
 )
 from ohgesture.models.precision import bfloat16_copy
 from ohgesture.models.registry import build_model
@@ -76,6 +78,7 @@ class Request:
     mix: float | None
     guidance: float
     steps: int
+    spacing: str  # "auto", "sqrt" or "linear": which trained steps the sampler visits
     sampler: str
     precision: str  # "auto", "float32", or "bfloat16" (GesturePipeline.request)
     seed: int
@@ -276,7 +279,8 @@ class GesturePipeline:
         """The motion of several takes from precomputed features, in the ``schedule`` of :meth:`__call__`.
 
         ``takes``: (audio (T, Da), text (T, Dt) or None) of each take, normalised; ``controls``: each
-        take's options of :meth:`request` (emotion, seed, ...; steps, sampler, guidance and mix shared).
+        take's options of :meth:`request` (emotion, seed, ...; steps, spacing, sampler, guidance and mix
+        shared).
         Parallel: each take's clips ``clips_per_batch`` at a time side by side, as :meth:`__call__`
         gives it. Sequential: clip ``k`` of every take in one batch (batches amortise a forward pass's
         overhead: per clip, the paper-size EMoG costs 4.9x less in batches of 16 on two cores), so each
@@ -315,6 +319,7 @@ class GesturePipeline:
         mix: float | None = None,
         guidance: float = 1.0,
         steps: int = DEFAULT_STEPS,
+        spacing: str = DEFAULT_SPACING,
         sampler: str = DEFAULT_SAMPLER,
         precision: str = DEFAULT_PRECISION,
         seed: int = 0,
@@ -328,7 +333,9 @@ class GesturePipeline:
         the audio); ``speaker``: a speaker of the training data, by name or id (see
         :meth:`speaker_id`; None: the null speaker, which training drops to); ``guidance``: gamma of
         classifier-free guidance (Eq. 1.9, 1 = the conditional model); ``emotion_to`` and ``mix``:
-        interpolate between two emotions (mix 1 = ``emotion``); ``steps`` and ``sampler`` (one of
+        interpolate between two emotions (mix 1 = ``emotion``); ``steps``, and their ``spacing``:
+        "sqrt" (more of them at high noise), "linear" (DDIM's even spacing), or "auto": sqrt for
+        networks that predict x0, linear for eps and v ones (docs/schedules.md); ``sampler`` (one of
         ``diffusion.SAMPLERS``: "ddim", "dpmpp" or "ddpm"); ``precision``: "float32", "bfloat16"
         (OHGesture under bfloat16 autocast, EMoG with its trunk's weights in bfloat16), or "auto":
         bfloat16 where it was measured faster, batches of 4 clips or more on a CPU with AMX
@@ -339,6 +346,8 @@ class GesturePipeline:
         """
         if precision not in PRECISIONS:
             raise OhgestureError(f"unknown precision {precision!r}; expected one of {', '.join(PRECISIONS)}")
+        if spacing not in SPACINGS:
+            raise OhgestureError(f"unknown step spacing {spacing!r}; expected one of {', '.join(SPACINGS)}")
         trained_steps = len(self.schedule.betas)
         if not 1 <= steps <= trained_steps:
             raise OhgestureError(f"steps must be between 1 and the {trained_steps} the model was trained "
@@ -376,6 +385,7 @@ class GesturePipeline:
             mix,
             guidance,
             steps,
+            spacing,
             sampler,
             precision,
             seed,
@@ -505,16 +515,18 @@ class GesturePipeline:
         """The network the jobs run on, and the sampler options they share, with one generator per job
         seeded by ``(seed, clip)``."""
         first = jobs[0].request
-        settings = {(r.steps, r.sampler, r.guidance, r.mix, r.precision) for r in (j.request for j in jobs)}
+        settings = {(r.steps, r.spacing, r.sampler, r.guidance, r.mix, r.precision)
+                    for r in (j.request for j in jobs)}
         if len(settings) > 1 or len({j.request.emotion_to is None for j in jobs}) > 1:
-            raise OhgestureError("clips sampled in one batch must share steps, sampler, guidance, mix and "
-                                 "precision")
+            raise OhgestureError("clips sampled in one batch must share steps, spacing, sampler, guidance, "
+                                 "mix and precision")
         device = self.device
         targets = [job.request.emotion_to for job in jobs]
         generators = [torch.Generator(device).manual_seed(
             int(np.random.SeedSequence([job.request.seed, job.index]).generate_state(1)[0])) for job in jobs]
         network, autocast = self._network(first.precision, len(jobs))
-        return network, {"sampler": first.sampler, "steps": first.steps, "guidance": first.guidance,
+        return network, {"sampler": first.sampler, "steps": first.steps, "spacing": first.spacing,
+                         "guidance": first.guidance,
                          "emotion_to": None if targets[0] is None else torch.tensor(targets, device=device),
                          "mix": first.mix, "generator": generators, "threshold": self.threshold,
                          "bf16": autocast}

@@ -37,7 +37,7 @@ from ohgesture.diffusion import (
 )
 from ohgesture.diffusion.noise import Generators
 from ohgesture.diffusion.threshold import DynamicThreshold
-from ohgesture.generation_options import DEFAULT_SAMPLER, DEFAULT_STEPS
+from ohgesture.generation_options import DEFAULT_SAMPLER, DEFAULT_SPACING, DEFAULT_STEPS, spacing_for
 
 Term = tuple[Conditioning, float]
 
@@ -106,6 +106,7 @@ def sample_clip(
     *,
     sampler: str = DEFAULT_SAMPLER,
     steps: int = DEFAULT_STEPS,
+    spacing: str = DEFAULT_SPACING,
     eta: float = 0.0,
     guidance: float = 1.0,
     emotion_to: Tensor | None = None,
@@ -118,8 +119,10 @@ def sample_clip(
 ) -> Tensor:
     """Sample B clips of ``num_frames`` frames under ``cond``: normalised features (B, N, J, C).
 
-    ``schedule`` is the training schedule; it is respaced to ``steps`` (``steps`` equal to its length
-    runs the full chain, e.g. DDPM with 1000). ``sampler`` is "ddim" (with ``eta``), "dpmpp"
+    ``schedule`` is the training schedule; it is respaced to ``steps`` with ``spacing`` ("sqrt",
+    "linear" (``diffusion.schedule.kept_steps``), or "auto": sqrt for x0 models, linear for the others,
+    ``generation_options.spacing_for``); ``steps`` equal to its length runs the full chain, e.g. DDPM
+    with 1000. ``sampler`` is "ddim" (with ``eta``), "dpmpp"
     (DPM-Solver++(2M), deterministic) or "ddpm";
     ``guidance`` is gamma of Eq. 1.9; ``emotion_to`` (B,) or a scalar id with ``mix`` interpolates from
     ``cond.emotion`` towards it (composition in the module docstring); ``known`` fixes frames or joints
@@ -134,7 +137,8 @@ def sample_clip(
         raise ValueError(f"the condition covers {cond.audio.shape[1]} frames, not num_frames {num_frames}")
     model_fn = weighted_model_fn(model, guidance_terms(cond, guidance, emotion_to, mix))
     return _run(model, model_fn, known, (cond.batch_size, num_frames), schedule, sampler=sampler,
-                steps=steps, eta=eta, generator=generator, callback=callback, threshold=threshold, bf16=bf16)
+                steps=steps, spacing=spacing, eta=eta, generator=generator, callback=callback,
+                threshold=threshold, bf16=bf16)
 
 
 Tie = Callable[[Tensor | None], tuple[Conditioning, Known | None]]
@@ -150,6 +154,7 @@ def sample_tied(
     *,
     sampler: str = DEFAULT_SAMPLER,
     steps: int = DEFAULT_STEPS,
+    spacing: str = DEFAULT_SPACING,
     eta: float = 0.0,
     guidance: float = 1.0,
     emotion_to: Tensor | None = None,
@@ -176,25 +181,25 @@ def sample_tied(
         return fixed
 
     return _run(model, lambda x_t, t: current[0](x_t, t), known, (first.batch_size, num_frames), schedule,
-                sampler=sampler, steps=steps, eta=eta, generator=generator, callback=callback,
-                threshold=threshold, bf16=bf16)
+                sampler=sampler, steps=steps, spacing=spacing, eta=eta, generator=generator,
+                callback=callback, threshold=threshold, bf16=bf16)
 
 
 def _run(model: nn.Module, model_fn: ModelFn, known: Known | KnownFn | None, size: tuple[int, int],
-         schedule: Schedule, *, sampler: str, steps: int, eta: float, generator: Generators,
+         schedule: Schedule, *, sampler: str, steps: int, spacing: str, eta: float, generator: Generators,
          callback: Callback | None, threshold: DynamicThreshold | None, bf16: bool) -> Tensor:
     """Run the sampler on ``model_fn`` for ``size`` = (B, N) clips, the model in eval and inference mode
     (and bfloat16 autocast if ``bf16``)."""
     device = model_device(model)
     prediction = model.prediction
+    spaced = respace(schedule, steps, spacing_for(spacing, prediction)).to(device)
     if threshold is not None:
         model_fn, prediction = thresholded(model_fn, prediction, schedule.to(device), threshold)
     was_training = model.training
     model.eval()
     try:
         with torch.inference_mode(), torch.autocast(device.type, torch.bfloat16, enabled=bf16):
-            return sample(sampler, model_fn, model_shape(model, *size), respace(schedule, steps).to(device),
-                          prediction=prediction, eta=eta, generator=generator, callback=callback,
-                          known=known, device=device)
+            return sample(sampler, model_fn, model_shape(model, *size), spaced, prediction=prediction,
+                          eta=eta, generator=generator, callback=callback, known=known, device=device)
     finally:
         model.train(was_training)

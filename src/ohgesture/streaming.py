@@ -25,7 +25,7 @@ import soxr
 
 from ohgesture.errors import OhgestureError
 from ohgesture.features.audio import SAMPLE_RATE
-from ohgesture.generation_options import DEFAULT_SAMPLER, DEFAULT_STEPS
+from ohgesture.generation_options import DEFAULT_SAMPLER, DEFAULT_SPACING, DEFAULT_STEPS
 from ohgesture.motion import Motion
 from ohgesture.pipeline import ClipStream, GesturePipeline, StreamedFeatures
 
@@ -51,7 +51,8 @@ class GestureStream:
     def __init__(self, pipe: GesturePipeline, sample_rate: int = SAMPLE_RATE, mode: str = "exact",
                  lookahead: float | None = None, *, emotion: str | None = None,
                  emotion_to: str | None = None, mix: float | None = None, guidance: float = 1.0,
-                 steps: int = DEFAULT_STEPS, sampler: str = DEFAULT_SAMPLER, seed: int = 0, speaker=None):
+                 steps: int = DEFAULT_STEPS, spacing: str = DEFAULT_SPACING, sampler: str = DEFAULT_SAMPLER,
+                 seed: int = 0, speaker=None):
         self.pipe = pipe
         self.sample_rate = _checked_rate(sample_rate)
         self.mode = mode
@@ -61,7 +62,8 @@ class GestureStream:
                                  f"it supports {', '.join(modes)}")
         self.lookahead_frames = self._lookahead_frames(mode, lookahead)
         request = pipe.request(None, emotion=emotion, speaker=speaker, emotion_to=emotion_to, mix=mix,
-                               guidance=guidance, steps=steps, sampler=sampler, seed=seed)
+                               guidance=guidance, steps=steps, spacing=spacing, sampler=sampler,
+                               seed=seed)
         self._silence = pipe.text_features([], 1)  # (1, Dt) or None: no transcript arrives live
         self._clips = ClipStream(pipe, request, self._text, lookahead=self.lookahead_frames)
         self._features = StreamedFeatures(pipe, pipe.feature_stream())

@@ -12,10 +12,12 @@ from ohgesture.generation_options import (
     DEFAULT_PRECISION,
     DEFAULT_SAMPLER,
     DEFAULT_SCHEDULE,
+    DEFAULT_SPACING,
     DEFAULT_STEPS,
     PRECISIONS,
     SAMPLERS,
     SCHEDULES,
+    SPACINGS,
 )
 
 
@@ -39,6 +41,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
                         help="dpmpp: DPM-Solver++(2M); ddim; ddpm (stochastic)")
     parser.add_argument("--steps", type=COUNT, default=DEFAULT_STEPS,
                         help="sampling steps (DDPM: 1000 = full chain)")
+    parser.add_argument("--spacing", choices=SPACINGS, default=DEFAULT_SPACING,
+                        help="which trained steps they visit: sqrt (more at high noise, where the motion's "
+                             "shape is decided), linear (evenly, as DDIM), or auto: sqrt for networks that "
+                             "predict x0 (OHGesture), linear for eps ones (the paper's EMoG)")
     parser.add_argument("--schedule", choices=SCHEDULES, default=DEFAULT_SCHEDULE,
                         help="parallel: the clips denoised side by side, each tied to the estimates of the "
                              "ones before (faster); sequential: one after another, as a live stream does")
@@ -83,9 +89,9 @@ def run(args: argparse.Namespace) -> int:
     with progress_bar("generate", "clip") as progress:
         motion = pipe(samples, args.transcript, asr=args.asr, emotion=args.emotion, speaker=args.speaker,
                       emotion_to=args.emotion_to, mix=args.mix, guidance=args.guidance, steps=args.steps,
-                      sampler=args.sampler, precision=args.precision, seed=args.seed, seed_bvh=args.seed_bvh,
-                      edit_joints=edit, reference=args.reference, smooth=args.smooth, schedule=args.schedule,
-                      features=features, progress=progress)
+                      spacing=args.spacing, sampler=args.sampler, precision=args.precision, seed=args.seed,
+                      seed_bvh=args.seed_bvh, edit_joints=edit, reference=args.reference, smooth=args.smooth,
+                      schedule=args.schedule, features=features, progress=progress)
     if rig is not None:
         from ohgesture.export.retarget import retarget
 

@@ -28,7 +28,14 @@ from ohgesture.diffusion.process import (
     x0_to_eps,
 )
 from ohgesture.diffusion.samplers import SAMPLERS, Callback, ddim_sample, ddpm_sample, dpmpp_sample, sample
-from ohgesture.diffusion.schedule import Schedule, cosine_betas, linear_betas, make_schedule, respace
+from ohgesture.diffusion.schedule import (
+    Schedule,
+    cosine_betas,
+    kept_steps,
+    linear_betas,
+    make_schedule,
+    respace,
+)
 
 __all__ = [
     "PREDICTIONS",
@@ -48,6 +55,7 @@ __all__ = [
     "eps_to_x0",
     "impose_known",
     "interpolate",
+    "kept_steps",
     "known_at",
     "linear_betas",
     "make_schedule",

@@ -102,17 +102,39 @@ def make_schedule(kind: ScheduleKind = "cosine", T: int = 1000) -> Schedule:
     return Schedule.from_betas(makers[kind](T))
 
 
-def respace(schedule: Schedule, steps: int) -> Schedule:
-    """A schedule over ``steps`` evenly spaced steps of ``schedule``: the last always, the first too when
+Spacing = Literal["sqrt", "linear"]
+
+
+def respace(schedule: Schedule, steps: int, spacing: Spacing = "linear") -> Schedule:
+    """A schedule over ``steps`` of the steps of ``schedule``: the last always, the first too when
     ``steps`` > 1.
 
     As improved DDPM's respacing: the kept steps keep their alpha_bar, and the new betas are
     ``1 - alpha_bar[k_i] / alpha_bar[k_{i-1}]``, so q(x_t | x_0) is unchanged at every kept step and the
     samplers run in ``steps`` model calls. Respacing a respaced schedule maps through to the original
-    timesteps.
+    timesteps. Which steps are kept (:func:`kept_steps`) is ``spacing``'s choice.
     """
     if not 1 <= steps <= schedule.num_steps:
         raise ValueError(f"cannot respace a {schedule.num_steps}-step schedule to {steps} steps")
-    # counted down from the last step, so that even a single step starts from the noisiest one
-    kept = torch.linspace(schedule.num_steps - 1, 0, steps, dtype=torch.float64).round().long().flip(0)
+    kept = kept_steps(schedule.num_steps, steps, spacing)
     return Schedule.from_alphas_cumprod(schedule.alphas_cumprod[kept], schedule.timesteps[kept])
+
+
+def kept_steps(total: int, steps: int, spacing: Spacing) -> Tensor:
+    """The indices (steps,) of the ``total`` steps that a ``steps``-step sampler visits, ascending.
+
+    With u_k running evenly from 1 down to 0 (counted from the noisiest step, so that even a single step
+    starts there), step k is ``(total - 1) * u_k`` for "linear" (DDIM's uniform spacing, Song et al.
+    2021) and ``(total - 1) * sqrt(u_k)`` for "sqrt", which puts more of the steps at high noise, where
+    the sample's coarse shape is decided, and fewer near the end, where an x0 estimate hardly moves
+    (docs/PERFORMANCE.md measures it). Where rounding would keep a step twice (only "sqrt" above
+    ``total / 2`` steps), the lower of the two moves down to the next free step, so the count stays
+    ``steps``.
+    """
+    if spacing not in ("sqrt", "linear"):
+        raise ValueError(f"unknown step spacing {spacing!r}; expected 'sqrt' or 'linear'")
+    u = torch.linspace(1, 0, steps, dtype=torch.float64)
+    kept = ((total - 1) * (u.sqrt() if spacing == "sqrt" else u)).round().long().flip(0)
+    for i in range(steps - 2, -1, -1):  # from the noisiest down: each strictly below the one above
+        kept[i] = min(kept[i], kept[i + 1] - 1)
+    return kept

@@ -18,10 +18,12 @@ from ohgesture.generation_options import (
     DEFAULT_PRECISION,
     DEFAULT_SAMPLER,
     DEFAULT_SCHEDULE,
+    DEFAULT_SPACING,
     DEFAULT_STEPS,
     PRECISIONS,
     SAMPLERS,
     SCHEDULES,
+    SPACINGS,
 )
 from ohgesture.motion.motion import Motion
 from ohgesture.server.formats import frames_payload
@@ -57,6 +59,7 @@ class Controls(BaseModel):
     mix: float | None = None
     guidance: float = 1.0
     steps: int = Field(DEFAULT_STEPS, ge=1, le=1000)
+    spacing: Literal[SPACINGS] = DEFAULT_SPACING
     sampler: Literal[SAMPLERS] = DEFAULT_SAMPLER
     seed: int = Field(0, ge=0, lt=2**63)
     speaker: str | None = None

@@ -168,8 +168,8 @@ def _open_stream(pipe: GesturePipeline, start: StartMessage):
 
     return GestureStream(pipe, sample_rate=start.sample_rate, mode=start.mode, lookahead=start.lookahead,
                          emotion=start.emotion, emotion_to=start.emotion_to, mix=start.mix,
-                         guidance=start.guidance, steps=start.steps, sampler=start.sampler, seed=start.seed,
-                         speaker=start.speaker)
+                         guidance=start.guidance, steps=start.steps, spacing=start.spacing,
+                         sampler=start.sampler, seed=start.seed, speaker=start.speaker)
 
 
 async def _off_loop(executor: ThreadPoolExecutor, work: Callable[[], Any]) -> Any:
