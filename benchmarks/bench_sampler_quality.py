@@ -13,13 +13,17 @@ given the noise), and is scored by:
   joint speed and the audio's onset strength.
 
 The FGDs are computed on the samples of all seeds pooled, the timing is the mean over the seeds; "vs
-DDIM 50" is the relative change, and the "DDIM 50, other seeds" row gives the seed-to-seed noise the
-changes should be read against.
+DDIM 50" is the relative change from DDIM 50 with linear spacing, and the "DDIM 50, other seeds" row
+gives the seed-to-seed noise the changes should be read against. The whole-take table adds, for each
+FGD change, a 90 % interval from a paired bootstrap over the seeds (``metrics.bootstrap``): every
+setting starts from the same noise per seed, so their changes are far surer than that noise alone
+suggests.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import tempfile
 import time
@@ -36,13 +40,16 @@ from ohgesture.data.normalize import denormalize, normalize
 from ohgesture.data.preprocess import PreprocessSettings, preprocess
 from ohgesture.data.synthetic import synthesize_take, write_corpus
 from ohgesture.data.windows import Cache, WindowDataset, WindowSettings, motion_windows
+from ohgesture.diffusion import kept_steps
 from ohgesture.features.audio import load_audio
 from ohgesture.metrics import (
     beat_align,
+    change_interval,
     fgd,
     load_motion_encoder,
     motion_beats,
     raw_fgd,
+    resampled_distances,
     speed_onset_correlation,
     train_motion_encoder,
     windows_of,
@@ -59,6 +66,7 @@ TAKES, SECONDS, CORPUS_SEED = 20, 20.0, 0
 FGD_WINDOW = 32
 SIGMA = 0.1
 SAMPLE_RATE = 16000
+BOOTSTRAP_RESAMPLES = 1000
 
 
 @dataclass
@@ -131,7 +139,8 @@ def zeggs_setup(folder: Path, fgd_steps: int) -> tuple[GesturePipeline, Cache, S
     return pipe, cache, Speech(batch, take, start, None, audio), encoder
 
 
-def generate(pipe: GesturePipeline, speech: Speech, sampler: str, steps: int, seed: int) -> np.ndarray:
+def generate(pipe: GesturePipeline, speech: Speech, sampler: str, steps: int, seed: int,
+             spacing: str = "linear") -> np.ndarray:
     """Raw motion features (W, N, J, C) of every clip. Without inpainting the deterministic samplers
     draw only the initial noise from the generator: one seed, the same noise for every setting."""
     batch = speech.batch
@@ -139,7 +148,7 @@ def generate(pipe: GesturePipeline, speech: Speech, sampler: str, steps: int, se
                         speaker=torch.zeros_like(batch["speaker"]), seed=batch["seed"],
                         seed_mask=batch["has_seed"])
     normalised = sample_clip(pipe.model, cond, batch["audio"].shape[1], pipe.schedule, sampler=sampler,
-                             steps=steps, generator=torch.Generator().manual_seed(seed))
+                             steps=steps, spacing=spacing, generator=torch.Generator().manual_seed(seed))
     return denormalize(normalised.numpy(), pipe.statistics, "motion")
 
 
@@ -175,13 +184,36 @@ def scores(pipe: GesturePipeline, speech: Speech, encoder, generated: list[np.nd
             "timing": float(np.mean([timing(pipe, speech, positions(pipe, g)) for g in generated]))}
 
 
-def measure(pipe, speech, encoder, sampler: str, steps: int, seeds: list[int]) -> tuple[dict, float]:
+def measure(pipe, speech, encoder, sampler: str, steps: int, seeds: list[int], spacing: str = "linear"
+            ) -> tuple[dict, float]:
     generated, seconds = [], 0.0
     for seed in seeds:
         start = time.perf_counter()
-        generated.append(generate(pipe, speech, sampler, steps, seed))
+        generated.append(generate(pipe, speech, sampler, steps, seed, spacing))
         seconds += time.perf_counter() - start
     return scores(pipe, speech, encoder, generated), seconds / len(seeds)
+
+
+def x0_path(pipe: GesturePipeline, speech: Speech, steps: int = 200) -> None:
+    """Where along a fine DDIM chain (linear spacing) the model's x0 estimate moves: the timestep by
+    which it has covered each share of its whole path (the sum of its RMS changes from step to step),
+    and the 25 steps that would split that path evenly, beside sqrt's and linear's."""
+    batch, estimates = speech.batch, []
+    cond = Conditioning(audio=batch["audio"], emotion=batch["emotion"],
+                        speaker=torch.zeros_like(batch["speaker"]), seed=batch["seed"],
+                        seed_mask=batch["has_seed"])
+    sample_clip(pipe.model, cond, batch["audio"].shape[1], pipe.schedule, steps=steps, spacing="linear",
+                generator=torch.Generator().manual_seed(0),
+                callback=lambda i, n, x_t, x0: estimates.append(x0.clone()))
+    visited = kept_steps(pipe.schedule.num_steps, steps, "linear").flip(0).numpy()  # noisiest first
+    moves = [float((b - a).pow(2).mean().sqrt()) for a, b in itertools.pairwise(estimates)]
+    covered = np.concatenate([[0.0], np.cumsum(moves)]) / np.sum(moves)
+    at = lambda share: int(visited[np.searchsorted(covered, share)])  # noqa: E731
+    print(f"\nx0 estimate along DDIM {steps} (linear): "
+          + ", ".join(f"{share:.0%} of its path by t = {at(share)}" for share in (0.1, 0.25, 0.5, 0.75, 0.9)))
+    print("25 steps splitting it evenly:", [at(share) for share in np.linspace(0, 1, 25)])
+    for spacing in ("sqrt", "linear"):
+        print(f"{spacing} 25:", kept_steps(pipe.schedule.num_steps, 25, spacing).flip(0).tolist())
 
 
 def take_inputs(pipe: GesturePipeline, cache: Cache, takes: list[dict]) -> list[tuple[np.ndarray, None]]:
@@ -191,18 +223,19 @@ def take_inputs(pipe: GesturePipeline, cache: Cache, takes: list[dict]) -> list[
 
 
 def whole_takes(pipe: GesturePipeline, inputs, schedule: str, sampler: str, steps: int, seed: int,
-                precision: str = "float32") -> list[np.ndarray]:
+                spacing: str = "linear", precision: str = "float32") -> list[np.ndarray]:
     """Raw motion features (T, J, C) of every take, generated whole through the pipeline's ``schedule``."""
-    controls = [{"sampler": sampler, "steps": steps, "seed": seed + i, "precision": precision}
-                for i in range(len(inputs))]
+    controls = [{"sampler": sampler, "steps": steps, "spacing": spacing, "seed": seed + i,
+                 "precision": precision} for i in range(len(inputs))]
     motions = pipe.generate_batch(inputs, controls, schedule=schedule)
     return [encode(subset_motion(m, pipe.skeleton.names), pipe.representation) for m in motions]
 
 
 def take_scores(pipe: GesturePipeline, cache: Cache, takes: list[dict], speech: Speech, encoder,
-                generated: list[list[np.ndarray]]) -> dict[str, float]:
+                generated: list[list[np.ndarray]]) -> tuple[dict[str, float], dict[str, list[np.ndarray]]]:
     """FGD raw and encoded of the seeds' whole takes pooled against the real takes, and the mean timing:
-    BeatAlign of each take against its stroke onsets (synthetic) or speed-onset correlation (ZEGGS)."""
+    BeatAlign of each take against its stroke onsets (synthetic) or speed-onset correlation (ZEGGS).
+    Also each seed's rows as the two FGDs see them (frames; window embeddings), for the bootstrap."""
     real = [cache.read(t, "motion", 0, t["frames"]) for t in takes]
     flat = lambda takes: np.concatenate([x.reshape(len(x), -1) for x in takes])  # noqa: E731
     cut = lambda takes: np.concatenate([windows_of(x.reshape(len(x), -1), FGD_WINDOW, 8)  # noqa: E731
@@ -217,37 +250,73 @@ def take_scores(pipe: GesturePipeline, cache: Cache, takes: list[dict], speech: 
         else:
             timings.append(np.mean([speed_onset_correlation(p, pipe.fps, a, SAMPLE_RATE)
                                     for p, a in zip(moved, speech.audio, strict=True)]))
-    return {"fgd_raw": raw_fgd(flat(real), flat(pooled)), "fgd": fgd(cut(real), cut(pooled), encoder),
-            "timing": float(np.mean(timings))}
+    result = {"fgd_raw": raw_fgd(flat(real), flat(pooled)), "fgd": fgd(cut(real), cut(pooled), encoder),
+              "timing": float(np.mean(timings))}
+    units = {"fgd_raw": [flat(seed) for seed in generated],
+             "fgd": [encoder.embed(cut(seed)) for seed in generated]}
+    return result, units
+
+
+def real_rows(cache: Cache, takes: list[dict], encoder) -> dict[str, np.ndarray]:
+    """The real takes' rows as the two FGDs see them: frames (F, D) and window embeddings (W, latent)."""
+    real = [cache.read(t, "motion", 0, t["frames"]).reshape(t["frames"], -1) for t in takes]
+    windows = np.concatenate([windows_of(x, FGD_WINDOW, 8) for x in real])
+    return {"fgd_raw": np.concatenate(real), "fgd": encoder.embed(windows)}
 
 
 def schedule_table(pipe: GesturePipeline, cache: Cache, splits: tuple[str, ...], speech: Speech, encoder,
                    settings: list[str], seeds: list[int]) -> None:
-    """Whole takes through ``generate``'s schedules against sequential DDIM 50 (``settings``:
-    schedule:sampler:steps[:precision])."""
+    """Whole takes through ``generate``'s schedules against sequential DDIM 50 with linear spacing (the
+    defaults before the speed work; ``settings``: schedule:sampler:steps[:spacing[:precision]], e.g.
+    parallel:ddim:25:auto:auto, generate's defaults), with a paired bootstrap interval of each FGD
+    change."""
     takes = [t for split in splits for t in cache.takes(split)]
     inputs = take_inputs(pipe, cache, takes)
+    real = real_rows(cache, takes, encoder)
 
-    def run(schedule: str, sampler: str, steps: int, chosen: list[int], precision: str = "float32"
-            ) -> tuple[dict, float]:
+    def run(schedule: str, sampler: str, steps: int, chosen: list[int], spacing: str = "linear",
+            precision: str = "float32"):
         start = time.perf_counter()
-        generated = [whole_takes(pipe, inputs, schedule, sampler, steps, seed, precision) for seed in chosen]
+        generated = [whole_takes(pipe, inputs, schedule, sampler, steps, seed, spacing, precision)
+                     for seed in chosen]
         seconds = (time.perf_counter() - start) / len(chosen)
-        return take_scores(pipe, cache, takes, speech, encoder, generated), seconds
+        return *take_scores(pipe, cache, takes, speech, encoder, generated), seconds
 
-    reference, _ = run("sequential", "ddim", 50, seeds)
-    noise_floor, _ = run("sequential", "ddim", 50, [s + 100 for s in seeds])
-    rows = [("sequential DDIM 50", reference, None), ("sequential DDIM 50, other seeds", noise_floor, None)]
+    def resampled(units: dict[str, list[np.ndarray]]) -> dict[str, np.ndarray]:
+        return {key: resampled_distances(real[key], units[key], resamples=BOOTSTRAP_RESAMPLES)
+                for key in ("fgd_raw", "fgd")}
+
+    def interval(units: dict[str, list[np.ndarray]]) -> list[tuple[float, float]]:
+        """Paired with the reference: the same seed of the same resamples picks the same seeds."""
+        distances = resampled(units)
+        return [change_interval(reference_distances[key], distances[key]) for key in ("fgd_raw", "fgd")]
+
+    reference, reference_units, _ = run("sequential", "ddim", 50, seeds)
+    reference_distances = resampled(reference_units)
+    noise_floor, floor_units, _ = run("sequential", "ddim", 50, [s + 100 for s in seeds])
+    rows = [("sequential DDIM 50 linear", reference, None),
+            ("sequential DDIM 50 linear, other seeds", noise_floor, None)]
+    intervals = {"sequential DDIM 50 linear, other seeds (unpaired)": interval(floor_units)}
     for text in settings:
-        schedule, sampler, steps, *precision = text.split(":")
-        result, seconds = run(schedule, sampler, int(steps), seeds, *precision)
-        label = f"{schedule} {'DPM-Solver++(2M)' if sampler == 'dpmpp' else sampler.upper()} {steps}"
-        rows.append((" ".join([label, *precision]), result, seconds))
+        parts = text.split(":")
+        schedule, sampler, steps, spacing, precision = [*parts, *["linear", "float32"][len(parts) - 3:]]
+        result, units, seconds = run(schedule, sampler, int(steps), seeds, spacing, precision)
+        name = "DPM-Solver++(2M)" if sampler == "dpmpp" else sampler.upper()
+        label = f"{schedule} {name} {steps} {spacing}" + ("" if precision == "float32" else f" {precision}")
+        rows.append((label, result, seconds))
+        intervals[label] = interval(units)
     print(f"\nwhole takes: {len(takes)} takes, {len(seeds)} seeds")
     print("| schedule and setting | FGD raw | vs DDIM 50 | FGD encoded | vs DDIM 50 | timing | vs DDIM 50 "
           "| s / seed |")
     print("|---|---|---|---|---|---|---|---|")
     print_rows(rows, reference)
+    print(f"\npaired bootstrap over the {len(seeds)} seeds ({BOOTSTRAP_RESAMPLES} resamples): 90 % interval "
+          "of each FGD's change from sequential DDIM 50")
+    print("| schedule and setting | FGD raw | FGD encoded |")
+    print("|---|---|---|")
+    for label, pair in intervals.items():
+        cells = " | ".join(f"{low:+.1%} to {high:+.1%}" for low, high in pair)
+        print(f"| {label} | {cells} |", flush=True)
 
 
 def print_rows(rows, reference) -> None:
@@ -262,12 +331,17 @@ def print_rows(rows, reference) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--settings", nargs="*", default=["ddim:25", "ddim:10", "dpmpp:25", "dpmpp:15",
-                                                          "dpmpp:10", "dpmpp:8", "dpmpp:6"])
-    parser.add_argument("--schedules", nargs="*", default=["sequential:ddim:25", "parallel:ddim:25",
-                                                           "parallel:ddim:50"],
-                        help="whole takes through generate's schedules (schedule:sampler:steps)")
+    parser.add_argument("--settings", nargs="*", default=["ddim:25:linear", "ddim:25:sqrt", "ddim:10:sqrt",
+                                                          "dpmpp:25:sqrt", "dpmpp:10:sqrt"],
+                        help="clip by clip (sampler:steps[:spacing]), against DDIM 50 with linear spacing")
+    parser.add_argument("--schedules", nargs="*",
+                        default=["sequential:ddim:25:linear", "parallel:ddim:25:linear",
+                                 "parallel:ddim:25:sqrt", "parallel:ddim:50:linear"],
+                        help="whole takes through generate's schedules "
+                             "(schedule:sampler:steps[:spacing[:precision]])")
     parser.add_argument("--seeds", type=int, default=8)
+    parser.add_argument("--x0-path", action="store_true",
+                        help="also print where along a fine DDIM chain the x0 estimate moves")
     parser.add_argument("--corpora", nargs="+", default=["synthetic", "zeggs"],
                         choices=["synthetic", "zeggs"])
     parser.add_argument("--workdir", type=Path, help="keep the trained models here between runs")
@@ -284,9 +358,12 @@ def main() -> None:
             setup = synthetic_setup if corpus == "synthetic" else zeggs_setup
             pipe, cache, speech, encoder_dir = setup(folder / corpus, args.fgd_steps)
             encoder = load_motion_encoder(encoder_dir)
+            if args.x0_path:
+                x0_path(pipe, speech)
             if not args.settings:
-                schedule_table(pipe, cache, ("val", "test") if corpus == "synthetic" else ("train",), speech,
-                               encoder, args.schedules, seeds)
+                if args.schedules:
+                    splits = ("val", "test") if corpus == "synthetic" else ("train",)
+                    schedule_table(pipe, cache, splits, speech, encoder, args.schedules, seeds)
                 continue
             reference, _ = measure(pipe, speech, encoder, "ddim", 50, seeds)
             noise_floor, _ = measure(pipe, speech, encoder, "ddim", 50, [s + 100 for s in seeds])
@@ -296,12 +373,13 @@ def main() -> None:
             print("| setting | FGD raw | vs DDIM 50 | FGD encoded | vs DDIM 50 | timing | vs DDIM 50 "
                   "| s / batch |")
             print("|---|---|---|---|---|---|---|---|")
-            rows = [("DDIM 50", reference, None), ("DDIM 50, other seeds", noise_floor, None)]
+            rows = [("DDIM 50 linear", reference, None), ("DDIM 50 linear, other seeds", noise_floor, None)]
             for text in args.settings:
-                sampler, steps = text.split(":")
-                result, seconds = measure(pipe, speech, encoder, sampler, int(steps), seeds)
-                rows.append((f"{'DPM-Solver++(2M)' if sampler == 'dpmpp' else sampler.upper()} {steps}",
-                             result, seconds))
+                sampler, steps, *spacing = text.split(":")
+                spacing = spacing[0] if spacing else "linear"
+                result, seconds = measure(pipe, speech, encoder, sampler, int(steps), seeds, spacing)
+                name = "DPM-Solver++(2M)" if sampler == "dpmpp" else sampler.upper()
+                rows.append((f"{name} {steps} {spacing}", result, seconds))
             print_rows(rows, reference)
             if args.schedules:
                 splits = ("val", "test") if corpus == "synthetic" else ("train",)
