@@ -46,6 +46,7 @@ from ohgesture.metrics import (
     beat_align,
     change_interval,
     fgd,
+    frechet_distance,
     load_motion_encoder,
     motion_beats,
     raw_fgd,
@@ -139,16 +140,21 @@ def zeggs_setup(folder: Path, fgd_steps: int) -> tuple[GesturePipeline, Cache, S
     return pipe, cache, Speech(batch, take, start, None, audio), encoder
 
 
+def clip_condition(speech: Speech) -> Conditioning:
+    """The clips' condition: their speech, emotion and seed gesture, the null speaker."""
+    batch = speech.batch
+    return Conditioning(audio=batch["audio"], emotion=batch["emotion"],
+                        speaker=torch.zeros_like(batch["speaker"]), seed=batch["seed"],
+                        seed_mask=batch["has_seed"])
+
+
 def generate(pipe: GesturePipeline, speech: Speech, sampler: str, steps: int, seed: int,
              spacing: str = "linear") -> np.ndarray:
     """Raw motion features (W, N, J, C) of every clip. Without inpainting the deterministic samplers
     draw only the initial noise from the generator: one seed, the same noise for every setting."""
-    batch = speech.batch
-    cond = Conditioning(audio=batch["audio"], emotion=batch["emotion"],
-                        speaker=torch.zeros_like(batch["speaker"]), seed=batch["seed"],
-                        seed_mask=batch["has_seed"])
-    normalised = sample_clip(pipe.model, cond, batch["audio"].shape[1], pipe.schedule, sampler=sampler,
-                             steps=steps, spacing=spacing, generator=torch.Generator().manual_seed(seed))
+    normalised = sample_clip(pipe.model, clip_condition(speech), speech.batch["audio"].shape[1],
+                             pipe.schedule, sampler=sampler, steps=steps, spacing=spacing,
+                             generator=torch.Generator().manual_seed(seed))
     return denormalize(normalised.numpy(), pipe.statistics, "motion")
 
 
@@ -198,12 +204,9 @@ def x0_path(pipe: GesturePipeline, speech: Speech, steps: int = 200) -> None:
     """Where along a fine DDIM chain (linear spacing) the model's x0 estimate moves: the timestep by
     which it has covered each share of its whole path (the sum of its RMS changes from step to step),
     and the 25 steps that would split that path evenly, beside sqrt's and linear's."""
-    batch, estimates = speech.batch, []
-    cond = Conditioning(audio=batch["audio"], emotion=batch["emotion"],
-                        speaker=torch.zeros_like(batch["speaker"]), seed=batch["seed"],
-                        seed_mask=batch["has_seed"])
-    sample_clip(pipe.model, cond, batch["audio"].shape[1], pipe.schedule, steps=steps, spacing="linear",
-                generator=torch.Generator().manual_seed(0),
+    estimates = []
+    sample_clip(pipe.model, clip_condition(speech), speech.batch["audio"].shape[1], pipe.schedule,
+                steps=steps, spacing="linear", generator=torch.Generator().manual_seed(0),
                 callback=lambda i, n, x_t, x0: estimates.append(x0.clone()))
     visited = kept_steps(pipe.schedule.num_steps, steps, "linear").flip(0).numpy()  # noisiest first
     moves = [float((b - a).pow(2).mean().sqrt()) for a, b in itertools.pairwise(estimates)]
@@ -231,16 +234,23 @@ def whole_takes(pipe: GesturePipeline, inputs, schedule: str, sampler: str, step
     return [encode(subset_motion(m, pipe.skeleton.names), pipe.representation) for m in motions]
 
 
-def take_scores(pipe: GesturePipeline, cache: Cache, takes: list[dict], speech: Speech, encoder,
+def fgd_rows(takes: list[np.ndarray], encoder) -> dict[str, np.ndarray]:
+    """Whole takes (T, J, C) as the two FGDs see them: their frames (F, D) and the embeddings of their
+    windows (W, latent)."""
+    frames = [x.reshape(len(x), -1) for x in takes]
+    windows = np.concatenate([windows_of(x, FGD_WINDOW, 8) for x in frames])
+    return {"fgd_raw": np.concatenate(frames), "fgd": encoder.embed(windows)}
+
+
+def take_scores(pipe: GesturePipeline, real: dict[str, np.ndarray], speech: Speech, encoder,
                 generated: list[list[np.ndarray]]) -> tuple[dict[str, float], dict[str, list[np.ndarray]]]:
-    """FGD raw and encoded of the seeds' whole takes pooled against the real takes, and the mean timing:
-    BeatAlign of each take against its stroke onsets (synthetic) or speed-onset correlation (ZEGGS).
-    Also each seed's rows as the two FGDs see them (frames; window embeddings), for the bootstrap."""
-    real = [cache.read(t, "motion", 0, t["frames"]) for t in takes]
-    flat = lambda takes: np.concatenate([x.reshape(len(x), -1) for x in takes])  # noqa: E731
-    cut = lambda takes: np.concatenate([windows_of(x.reshape(len(x), -1), FGD_WINDOW, 8)  # noqa: E731
-                                        for x in takes])
-    pooled = [take for seed in generated for take in seed]
+    """FGD raw and encoded of the seeds' whole takes pooled against the real takes' rows (``fgd_rows``),
+    and the mean timing: BeatAlign of each take against its stroke onsets (synthetic) or speed-onset
+    correlation (ZEGGS). Also each seed's rows, for the bootstrap."""
+    units = {key: [] for key in real}
+    for seed in generated:
+        for key, rows in fgd_rows(seed, encoder).items():
+            units[key].append(rows)
     timings = []
     for seed in generated:
         moved = [decode(x, pipe.skeleton, pipe.fps, pipe.representation).global_positions() for x in seed]
@@ -250,18 +260,8 @@ def take_scores(pipe: GesturePipeline, cache: Cache, takes: list[dict], speech: 
         else:
             timings.append(np.mean([speed_onset_correlation(p, pipe.fps, a, SAMPLE_RATE)
                                     for p, a in zip(moved, speech.audio, strict=True)]))
-    result = {"fgd_raw": raw_fgd(flat(real), flat(pooled)), "fgd": fgd(cut(real), cut(pooled), encoder),
-              "timing": float(np.mean(timings))}
-    units = {"fgd_raw": [flat(seed) for seed in generated],
-             "fgd": [encoder.embed(cut(seed)) for seed in generated]}
-    return result, units
-
-
-def real_rows(cache: Cache, takes: list[dict], encoder) -> dict[str, np.ndarray]:
-    """The real takes' rows as the two FGDs see them: frames (F, D) and window embeddings (W, latent)."""
-    real = [cache.read(t, "motion", 0, t["frames"]).reshape(t["frames"], -1) for t in takes]
-    windows = np.concatenate([windows_of(x, FGD_WINDOW, 8) for x in real])
-    return {"fgd_raw": np.concatenate(real), "fgd": encoder.embed(windows)}
+    result = {key: frechet_distance(real[key], np.concatenate(units[key])) for key in real}
+    return {**result, "timing": float(np.mean(timings))}, units
 
 
 def schedule_table(pipe: GesturePipeline, cache: Cache, splits: tuple[str, ...], speech: Speech, encoder,
@@ -272,7 +272,7 @@ def schedule_table(pipe: GesturePipeline, cache: Cache, splits: tuple[str, ...],
     change."""
     takes = [t for split in splits for t in cache.takes(split)]
     inputs = take_inputs(pipe, cache, takes)
-    real = real_rows(cache, takes, encoder)
+    real = fgd_rows([cache.read(t, "motion", 0, t["frames"]) for t in takes], encoder)
 
     def run(schedule: str, sampler: str, steps: int, chosen: list[int], spacing: str = "linear",
             precision: str = "float32"):
@@ -280,7 +280,7 @@ def schedule_table(pipe: GesturePipeline, cache: Cache, splits: tuple[str, ...],
         generated = [whole_takes(pipe, inputs, schedule, sampler, steps, seed, spacing, precision)
                      for seed in chosen]
         seconds = (time.perf_counter() - start) / len(chosen)
-        return *take_scores(pipe, cache, takes, speech, encoder, generated), seconds
+        return *take_scores(pipe, real, speech, encoder, generated), seconds
 
     def resampled(units: dict[str, list[np.ndarray]]) -> dict[str, np.ndarray]:
         return {key: resampled_distances(real[key], units[key], resamples=BOOTSTRAP_RESAMPLES)

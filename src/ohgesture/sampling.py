@@ -191,7 +191,7 @@ def _run(model: nn.Module, model_fn: ModelFn, known: Known | KnownFn | None, siz
     """Run the sampler on ``model_fn`` for ``size`` = (B, N) clips, the model in eval and inference mode
     (and bfloat16 autocast if ``bf16``)."""
     device = model_device(model)
-    prediction = model.prediction
+    prediction = model.prediction  # the network's own: "auto" spacing follows it, not the threshold's
     spaced = respace(schedule, steps, spacing_for(spacing, prediction)).to(device)
     if threshold is not None:
         model_fn, prediction = thresholded(model_fn, prediction, schedule.to(device), threshold)
